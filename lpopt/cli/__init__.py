@@ -1,0 +1,78 @@
+"""The ``lpopt`` command line. The CLI owns stdout; logs and progress go to stderr.
+
+Each command lives in its own module of this package and registers itself on :data:`main`
+through :func:`command`. With ``--json`` a command prints exactly one JSON object on stdout.
+Every :class:`~lpopt.errors.LpoptError` becomes one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import logging
+import math
+import sys
+
+import click
+import numpy as np
+
+from ..errors import LpoptError
+
+__all__ = ["main", "emit_json"]
+
+# Modules that define commands; each is imported once when the group is built.
+_COMMAND_MODULES = ("solve", "environment", "sensing", "missed", "reproduce")
+
+
+class _InputFailure(click.ClickException):
+    exit_code = 2
+
+    def show(self, file=None) -> None:
+        click.echo(f"lpopt: error: {self.message}", err=True)
+
+
+class _Group(click.Group):
+    """Turns every LpoptError raised by a command into one stderr line and exit code 2."""
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except LpoptError as exc:
+            raise _InputFailure(str(exc)) from None
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
+@click.option("-v", "--verbose", count=True, help="More log output on stderr (-v info, -vv debug).")
+@click.version_option(package_name="lpopt")
+def main(verbose: int) -> None:
+    """lpopt: fewest landmarks that keep a walker's position uncertainty below a bound."""
+    level = logging.WARNING - 10 * min(verbose, 2)
+    logging.basicConfig(level=level, stream=sys.stderr,
+                        format="%(levelname)s %(name)s: %(message)s")
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def emit_json(payload: dict) -> None:
+    """Print exactly one JSON object on stdout (NaN/inf become null)."""
+    click.echo(json.dumps(_jsonable(payload), sort_keys=False))
+
+
+for _name in _COMMAND_MODULES:
+    try:
+        importlib.import_module(f"{__name__}.{_name}")
+    except ModuleNotFoundError as _exc:  # a command module not written yet
+        if _exc.name != f"{__name__}.{_name}":
+            raise

@@ -1,0 +1,202 @@
+"""Configuration dataclasses: one per section of the scenario TOML.
+
+Every field has a documented default and a source (``field(metadata=...)``); every value is
+validated at construction, so a bad value is an :class:`~lpopt.errors.InputError` naming the
+section, key, requirement and value. Lengths are metres, angles in the TOML are degrees,
+times seconds. :func:`section_from_mapping` builds a section from a TOML table and rejects
+unknown keys by name.
+
+The defaults describe the FriWalk (a Trionic Walker 12er with encoders on the rear wheels, a
+floor-looking camera reading Aruco codes, and a front Orbbec Astra RGB-D camera); see the
+``source`` of each field. ``lpopt scenarios --defaults`` prints them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+from .errors import InputError
+
+__all__ = [
+    "RobotConfig",
+    "NoiseConfig",
+    "CameraConfig",
+    "RgbdConfig",
+    "PlacementConfig",
+    "section_from_mapping",
+    "describe_defaults",
+]
+
+
+def _f(default, doc: str, source: str, *, lo=None, hi=None, lo_open=False, choices=None):
+    return field(
+        default=default,
+        metadata={"doc": doc, "source": source, "lo": lo, "hi": hi, "lo_open": lo_open,
+                  "choices": choices},
+    )
+
+
+class _Section:
+    """Mixin: validate every field from its metadata after construction."""
+
+    SECTION = ""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            md = f.metadata
+            where = f"[{self.SECTION}] {f.name}"
+            if md.get("choices") is not None:
+                if value not in md["choices"]:
+                    raise InputError(f"{where} must be one of {list(md['choices'])}, got {value!r}")
+                continue
+            if isinstance(f.default, bool):
+                if not isinstance(value, bool):
+                    raise InputError(f"{where} must be true or false, got {value!r}")
+                continue
+            if isinstance(f.default, (int, float)) and not isinstance(f.default, bool):
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise InputError(f"{where} must be a number, got {value!r}")
+                if isinstance(f.default, int) and not isinstance(value, int):
+                    raise InputError(f"{where} must be an integer, got {value!r}")
+                if not math.isfinite(value):
+                    raise InputError(f"{where} must be finite, got {value!r}")
+                lo, hi = md.get("lo"), md.get("hi")
+                if lo is not None and (value <= lo if md.get("lo_open") else value < lo):
+                    op = ">" if md.get("lo_open") else ">="
+                    raise InputError(f"{where} must be {op} {lo}, got {value!r}")
+                if hi is not None and value > hi:
+                    raise InputError(f"{where} must be <= {hi}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class RobotConfig(_Section):
+    """Platform geometry and motion (the seed's eq. 1 and the encoder model)."""
+
+    SECTION = "robot"
+    ts_s: float = _f(0.1, "sampling period of encoders, cameras and the EKF [s]",
+                     "chosen: 10 Hz, the Orbbec Astra's and a typical floor camera's frame rate "
+                     "(Table II value lost)", lo=0.0, lo_open=True, hi=5.0)
+    speed_mps: float = _f(0.6, "nominal forward speed along every trajectory [m/s]",
+                          "chosen: comfortable walking speed of walker users (0.5-0.8 m/s)",
+                          lo=0.0, lo_open=True, hi=5.0)
+    wheel_diameter_right_m: float = _f(0.30, "right rear wheel diameter d_r [m]",
+                                       "seed Table II (0.30 m; the 12er's 12-inch wheels)",
+                                       lo=0.0, lo_open=True)
+    wheel_diameter_left_m: float = _f(0.30, "left rear wheel diameter d_l [m]",
+                                      "seed Table II (0.30 m)", lo=0.0, lo_open=True)
+    interaxle_m: float = _f(0.56, "distance b between the rear wheels [m]",
+                            "Trionic Walker 12er: 62 cm overall width minus one tyre width",
+                            lo=0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class NoiseConfig(_Section):
+    """Process and encoder noise."""
+
+    SECTION = "noise"
+    sigma_a: float = _f(0.5, "std of the forward acceleration noise [m/s^2]",
+                        "chosen: human-pushed walker, accelerations of a few tenths of g",
+                        lo=0.0, lo_open=True)
+    sigma_alpha: float = _f(0.5, "std of the angular acceleration noise [rad/s^2]",
+                            "chosen, same reasoning as sigma_a", lo=0.0, lo_open=True)
+    encoder_sigma_right_rad: float = _f(1e-4, "std of the right encoder angle increment [rad]",
+                                        "seed Table II (0.1 mrad)", lo=0.0, lo_open=True)
+    encoder_sigma_left_rad: float = _f(1e-4, "std of the left encoder angle increment [rad]",
+                                       "seed Table II (0.1 mrad)", lo=0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class CameraConfig(_Section):
+    """Floor camera: detection area (truncated cone, robot frame) and pose-measurement noise."""
+
+    SECTION = "camera"
+    near_m: float = _f(0.3, "near distance r of the detection area [m]",
+                       "DESIGN.md (gives the paper's ~430 corridor candidates)", lo=0.0)
+    far_m: float = _f(1.7, "far distance R of the detection area [m]",
+                      "DESIGN.md", lo=0.0, lo_open=True)
+    half_angle_deg: float = _f(30.0, "half-aperture beta of the detection area [deg]",
+                               "DESIGN.md", lo=0.0, lo_open=True, hi=89.0)
+    mount_x_m: float = _f(0.0, "forward offset of the camera (detection-area apex) from the "
+                          "rear-axle midpoint [m]", "chosen: apex at the reference point")
+    sigma_x_m: float = _f(0.01, "std of the measured landmark x in the camera frame [m]",
+                          "chosen: Aruco pose error ~1 cm at 1-2 m", lo=0.0, lo_open=True)
+    sigma_y_m: float = _f(0.01, "std of the measured landmark y in the camera frame [m]",
+                          "chosen: as sigma_x_m", lo=0.0, lo_open=True)
+    sigma_theta_deg: float = _f(1.0, "std of the measured relative heading [deg]",
+                                "chosen: Aruco marker orientation error ~1 deg",
+                                lo=0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class RgbdConfig(_Section):
+    """Front RGB-D camera (Orbbec Astra) measuring walls: distance and relative angle."""
+
+    SECTION = "rgbd"
+    enabled: bool = _f(True, "use wall measurements in the EKF", "scenario choice")
+    near_m: float = _f(0.6, "near distance of the depth detection area [m]",
+                       "Orbbec Astra datasheet: depth range 0.6-8 m", lo=0.0)
+    far_m: float = _f(4.0, "far distance of the depth detection area [m]",
+                      "chosen: Astra range limited to 4 m where depth noise stays low",
+                      lo=0.0, lo_open=True)
+    half_angle_deg: float = _f(30.0, "half horizontal field of view [deg]",
+                               "Orbbec Astra datasheet: 60 deg horizontal FOV",
+                               lo=0.0, lo_open=True, hi=89.0)
+    mount_x_m: float = _f(0.0, "forward offset of the RGB-D camera from the rear-axle "
+                          "midpoint [m]", "chosen")
+    sigma_rho_m: float = _f(0.02, "std of the measured wall distance [m]",
+                            "chosen: Astra depth noise ~1-2 cm at 2 m", lo=0.0, lo_open=True)
+    sigma_angle_deg: float = _f(2.0, "std of the measured wall angle [deg]",
+                                "chosen: line fit on the depth profile", lo=0.0, lo_open=True)
+    min_wall_length_m: float = _f(0.5, "shortest visible wall length that yields a "
+                                  "measurement [m]", "chosen: enough points for a line fit",
+                                  lo=0.0)
+
+
+@dataclass(frozen=True)
+class PlacementConfig(_Section):
+    """The bound and the candidate grid."""
+
+    SECTION = "placement"
+    xi_m: float = _f(0.3, "uncertainty bound xi on f(P) [m]",
+                     "chosen: walker guidance needs a few tens of cm (seed Sec. I)",
+                     lo=0.0, lo_open=True)
+    grid: str = _f("square", "candidate grid: square or hex", "DESIGN.md",
+                   choices=("square", "hex"))
+    wall_margin_m: float = _f(0.2, "no candidate closer than this to a wall [m]",
+                              "chosen: markers stay off skirting and furniture feet", lo=0.0)
+
+
+SECTIONS: dict[str, type] = {
+    c.SECTION: c for c in (RobotConfig, NoiseConfig, CameraConfig, RgbdConfig, PlacementConfig)
+}
+
+
+def section_from_mapping(cls: type, mapping: Mapping[str, Any] | None):
+    """Build section ``cls`` from a TOML table; unknown keys are errors naming the key."""
+    mapping = dict(mapping or {})
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(mapping) - names)
+    if unknown:
+        raise InputError(
+            f"[{cls.SECTION}] unknown key {unknown[0]!r}; allowed keys: {sorted(names)}"
+        )
+    for f in dataclasses.fields(cls):
+        if f.name in mapping and isinstance(f.default, float) and isinstance(mapping[f.name], int) \
+                and not isinstance(mapping[f.name], bool):
+            mapping[f.name] = float(mapping[f.name])
+    return cls(**mapping)
+
+
+def describe_defaults() -> str:
+    """A plain-text table of every section, key, default, unit/description and source."""
+    lines = []
+    for name, cls in SECTIONS.items():
+        lines.append(f"[{name}]")
+        for f in dataclasses.fields(cls):
+            lines.append(f"  {f.name} = {f.default!r}  # {f.metadata['doc']}; "
+                         f"source: {f.metadata['source']}")
+    return "\n".join(lines)
