@@ -1,0 +1,531 @@
+"""Clause generation: from a scenario to the set-multicover problem (seed Sec. III-A).
+
+For trajectory T_i with poses k = 0..K-1 and visible-candidate sets V_k, every start q
+(q = 0, the known initial pose, and every q with V_q non-empty) sets P = P_reset and runs
+predict + encoder (+ wall) updates for k = q+1, q+2, ...; at the first k with f(P_k) > xi
+the clause S = V_{q+1} ∪ ... ∪ V_k is emitted and that start stops. A start that reaches the
+end of the trajectory emits nothing. An empty S means that no placement can meet the bound:
+it is kept (so every solver reports INFEASIBLE naming the row) and listed with its
+trajectory and step in :attr:`CoverageResult.empty_clauses`.
+
+Two implementations of the same semantics live here:
+
+- :func:`trajectory_clauses` — the compiled kernel (:mod:`lpopt._kernels`): all active starts
+  of a trajectory propagated together, sequential scalar Kalman updates;
+- :func:`trajectory_clauses_reference` — the naive per-start loop in numpy with the stacked
+  Joseph-form update and Python set unions, kept for tests and benchmarks.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from . import _kernels
+from ._io import progress
+from .errors import InfeasibleBoundError, InputError
+
+__all__ = [
+    "TrajectoryClauses",
+    "CoverageResult",
+    "SensorSetup",
+    "reset_covariances",
+    "trajectory_clauses",
+    "trajectory_clauses_reference",
+    "build_coverage",
+    "merge_identical_rows",
+]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class SensorSetup:
+    """Everything the per-trajectory work needs besides the trajectory itself.
+
+    Attributes
+    ----------
+    walls : (W, 2, 2) float64
+        Wall segments [m].
+    candidates : (C, 2) float64
+        Candidate landmark locations [m].
+    robot, noise, camera, rgbd, placement
+        The scenario's config sections (:mod:`lpopt.config`).
+    """
+
+    walls: np.ndarray
+    candidates: np.ndarray
+    robot: object
+    noise: object
+    camera: object
+    rgbd: object
+    placement: object
+
+    @property
+    def use_walls(self) -> bool:
+        return bool(self.rgbd.enabled)
+
+
+@dataclass(frozen=True)
+class TrajectoryClauses:
+    """Clauses emitted along one trajectory.
+
+    Attributes
+    ----------
+    indptr : (S+1,) int64 and indices : (nnz,) int32
+        CSR rows of the clauses (sorted candidate indices per row).
+    starts, stops : (S,) int64
+        Start step q and first violating step k of each clause (S = V_{q+1} ∪ ... ∪ V_k).
+    n_starts : int
+        Number of starts simulated (including those that reached the end).
+    """
+
+    indptr: np.ndarray
+    indices: np.ndarray
+    starts: np.ndarray
+    stops: np.ndarray
+    n_starts: int
+
+    @property
+    def n_clauses(self) -> int:
+        return int(self.starts.shape[0])
+
+    def as_sets(self) -> list[tuple[int, int, frozenset]]:
+        """(start, stop, clause) triples, for comparisons in tests."""
+        return [
+            (int(q), int(k), frozenset(self.indices[self.indptr[i]:self.indptr[i + 1]].tolist()))
+            for i, (q, k) in enumerate(zip(self.starts, self.stops))
+        ]
+
+
+def _rotation_blocks(theta: np.ndarray) -> np.ndarray:
+    """(K, 5, 5) transforms that rotate the x-y block of a state covariance by theta."""
+    K = theta.shape[0]
+    T = np.zeros((K, 5, 5))
+    c, s = np.cos(theta), np.sin(theta)
+    T[:, 0, 0] = c
+    T[:, 0, 1] = -s
+    T[:, 1, 0] = s
+    T[:, 1, 1] = c
+    T[:, 2, 2] = T[:, 3, 3] = T[:, 4, 4] = 1.0
+    return T
+
+
+def reset_covariances(theta: np.ndarray, robot, noise, camera) -> np.ndarray:
+    """P_reset at every heading in ``theta`` (K,), shape (K, 5, 5).
+
+    The reset covariance of :func:`lpopt.sensors.models.reset_covariance` is computed once
+    at heading 0 and rotated: the camera measures in the robot frame, so a detection at
+    heading theta gives the heading-0 posterior with its x-y block rotated by theta.
+    """
+    from .sensors.models import reset_covariance
+
+    base = reset_covariance(robot, noise, camera, theta=0.0)
+    T = _rotation_blocks(np.asarray(theta, dtype=float))
+    return T @ base @ T.transpose(0, 2, 1)
+
+
+def _prepare(states: np.ndarray, ts_s: float, setup: SensorSetup):
+    from .sensors.linearise import linearise
+    from .sensors.visibility import visible_candidates
+
+    lin = linearise(states, ts_s, setup.robot, setup.noise,
+                    walls=setup.walls if setup.use_walls else None,
+                    rgbd=setup.rgbd if setup.use_walls else None)
+    vis = visible_candidates(states[:, :3], setup.candidates, setup.walls, setup.camera)
+    vis = sp.csr_matrix(vis, dtype=bool)
+    vis.sort_indices()
+    is_start = np.diff(vis.indptr) > 0
+    is_start[0] = True
+    P0 = reset_covariances(states[:, 2], setup.robot, setup.noise, setup.camera)
+    return lin, vis, is_start, P0
+
+
+def _check_reset(P0: np.ndarray, xi_m: float) -> None:
+    f0 = float(np.sqrt(np.max(np.linalg.eigvalsh(P0[0, :2, :2]))))
+    if not f0 <= xi_m:
+        raise InputError(
+            f"[placement] xi_m must be at least the uncertainty right after a detection, "
+            f"f(P_reset) = {f0:.4g} m; got xi_m = {xi_m:.4g} m"
+        )
+
+
+def trajectory_clauses(states: np.ndarray, ts_s: float, setup: SensorSetup) -> TrajectoryClauses:
+    """Clauses of one trajectory with the compiled batched kernel.
+
+    Parameters
+    ----------
+    states : (K, 5) float64
+        Nominal states [x, y, theta, v, omega] (m, m, rad, m/s, rad/s).
+    ts_s : float
+        Sampling period [s].
+    setup : SensorSetup
+
+    Returns
+    -------
+    TrajectoryClauses
+    """
+    lin, vis, is_start, P0 = _prepare(states, ts_s, setup)
+    xi = float(setup.placement.xi_m)
+    _check_reset(P0, xi)
+    starts, stops = _kernels.violation_steps(
+        np.ascontiguousarray(lin.F, dtype=np.float64), np.ascontiguousarray(lin.Q, dtype=np.float64),
+        np.ascontiguousarray(lin.meas_ptr, dtype=np.int64),
+        np.ascontiguousarray(lin.meas_h, dtype=np.float64).reshape(-1, 5),
+        np.ascontiguousarray(lin.meas_var, dtype=np.float64),
+        np.ascontiguousarray(P0), is_start, xi * xi,
+    )
+    hit = stops >= 0
+    q, k = starts[hit], stops[hit]
+    indptr, indices = _kernels.window_unions(
+        vis.indptr.astype(np.int64), vis.indices.astype(np.int64), vis.shape[1], q + 1, k
+    )
+    return TrajectoryClauses(indptr, indices, q, k, int(starts.shape[0]))
+
+
+def trajectory_clauses_reference(states: np.ndarray, ts_s: float,
+                                 setup: SensorSetup) -> TrajectoryClauses:
+    """The naive reference of :func:`trajectory_clauses`: one start at a time, numpy only.
+
+    Each start is propagated on its own with the stacked (matrix) Kalman update in Joseph
+    form, and the clause is a Python set union of the visible sets. Slow by design.
+    """
+    lin, vis, is_start, P0 = _prepare(states, ts_s, setup)
+    xi = float(setup.placement.xi_m)
+    _check_reset(P0, xi)
+    K = states.shape[0]
+    rows, q_out, k_out = [], [], []
+    n_starts = 0
+    vis_sets = [set(vis.indices[vis.indptr[k]:vis.indptr[k + 1]].tolist()) for k in range(K)]
+    eye = np.eye(5)
+    for q in np.flatnonzero(is_start):
+        n_starts += 1
+        P = P0[q].copy()
+        for k in range(q + 1, K):
+            P = lin.F[k] @ P @ lin.F[k].T + lin.Q[k]
+            lo, hi = lin.meas_ptr[k], lin.meas_ptr[k + 1]
+            if hi > lo:
+                H = lin.meas_h[lo:hi]
+                R = np.diag(lin.meas_var[lo:hi])
+                S = H @ P @ H.T + R
+                Kg = np.linalg.solve(S, H @ P).T
+                A = eye - Kg @ H
+                P = A @ P @ A.T + Kg @ R @ Kg.T
+            if np.sqrt(np.max(np.linalg.eigvalsh(P[:2, :2]))) > xi:
+                rows.append(sorted(set().union(*vis_sets[q + 1:k + 1])))
+                q_out.append(q)
+                k_out.append(k)
+                break
+    indptr = np.zeros(len(rows) + 1, np.int64)
+    indptr[1:] = np.cumsum([len(r) for r in rows])
+    indices = np.array([j for r in rows for j in r], dtype=np.int32)
+    return TrajectoryClauses(indptr, indices, np.array(q_out, np.int64),
+                             np.array(k_out, np.int64), n_starts)
+
+
+def merge_identical_rows(indptr: np.ndarray, indices: np.ndarray):
+    """Exact duplicate-row merge of a CSR 0/1 matrix with sorted rows.
+
+    Returns
+    -------
+    keep : (R',) int64
+        Index of the first occurrence of every distinct row, in increasing order.
+    inverse : (R,) int64
+        For every row, the position in ``keep`` of its representative.
+    """
+    n = indptr.shape[0] - 1
+    if n == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    lengths = np.diff(indptr)
+    # Two independent random 64-bit hashes per row narrow the candidates; equal rows are then
+    # confirmed exactly, so a hash collision can never merge two different rows.
+    rng = np.random.default_rng(0x5EED)
+    w1 = rng.integers(1, 2**63 - 1, size=int(indices.max(initial=0)) + 1, dtype=np.uint64)
+    w2 = rng.integers(1, 2**63 - 1, size=w1.shape[0], dtype=np.uint64)
+    h1 = np.zeros(n, np.uint64)
+    h2 = np.zeros(n, np.uint64)
+    nz = lengths > 0
+    if indices.size:
+        starts = indptr[:-1][nz]
+        with np.errstate(over="ignore"):
+            h1[nz] = np.add.reduceat(w1[indices], starts)
+            h2[nz] = np.add.reduceat(w2[indices] * w2[indices], starts)
+    order = np.lexsort((np.arange(n), h2, h1, lengths))
+    a_rows, b_rows = order[1:], order[:-1]
+    cand = ((lengths[a_rows] == lengths[b_rows]) & (h1[a_rows] == h1[b_rows])
+            & (h2[a_rows] == h2[b_rows]))
+    same = np.zeros(n - 1, bool)
+    pairs = np.flatnonzero(cand)
+    empty_pairs = pairs[lengths[a_rows[pairs]] == 0]
+    same[empty_pairs] = True
+    pairs = pairs[lengths[a_rows[pairs]] > 0]
+    if pairs.size:
+        # Confirm every hash match entry by entry, all pairs at once.
+        plen = lengths[a_rows[pairs]]
+        seg = np.zeros(pairs.size + 1, np.int64)
+        seg[1:] = np.cumsum(plen)
+        offs = np.arange(seg[-1]) - np.repeat(seg[:-1], plen)
+        pa = np.repeat(indptr[a_rows[pairs]], plen) + offs
+        pb = np.repeat(indptr[b_rows[pairs]], plen) + offs
+        eq = indices[pa] == indices[pb]
+        same[pairs] = np.logical_and.reduceat(eq, seg[:-1])
+    # A row equal to its predecessor in the sorted order joins the predecessor's group; the
+    # group's representative is its first (lowest-index) row because ties sort by index.
+    group_start = np.ones(n, bool)
+    group_start[1:] = ~same
+    group_id = np.cumsum(group_start) - 1
+    rep_sorted = order[group_start][group_id]
+    rep = np.empty(n, np.int64)
+    rep[order] = rep_sorted
+    keep = np.flatnonzero(rep == np.arange(n))
+    pos = np.full(n, -1, np.int64)
+    pos[keep] = np.arange(keep.shape[0])
+    inverse = pos[rep]
+    return keep, inverse
+
+
+@dataclass(frozen=True)
+class CoverageResult:
+    """The coverage problem of a scenario and how it was made.
+
+    Attributes
+    ----------
+    problem : lpopt.problem.CoverageProblem
+        Distinct clauses (rows) x candidates (columns), need 1, unit costs.
+    candidates : (C, 2) float64
+        Candidate coordinates [m].
+    clause_trajectory, clause_start, clause_stop : (R,) int64
+        For every row, the trajectory, start step and violating step of its first occurrence.
+    clause_multiplicity : (R,) int64
+        How many emitted clauses the row stands for.
+    n_trajectories, n_starts, n_clauses_raw : int
+    empty_clauses : tuple of (trajectory, start, stop)
+        Clauses with no candidate: the bound cannot be met there by any placement.
+    runtime_s : float
+    scenario : dict
+        ``Scenario.to_dict()`` of the scenario that produced it (with the sensor choice).
+    """
+
+    problem: object
+    candidates: np.ndarray
+    clause_trajectory: np.ndarray
+    clause_start: np.ndarray
+    clause_stop: np.ndarray
+    clause_multiplicity: np.ndarray
+    n_trajectories: int
+    n_starts: int
+    n_clauses_raw: int
+    empty_clauses: tuple
+    runtime_s: float
+    scenario: dict = field(default_factory=dict)
+
+    @property
+    def n_candidates(self) -> int:
+        return int(self.candidates.shape[0])
+
+    @property
+    def n_clauses(self) -> int:
+        return int(self.problem.n_rows)
+
+    def summary(self) -> dict:
+        """The JSON keys of ``lpopt coverage --json``."""
+        return {
+            "n_trajectories": self.n_trajectories,
+            "n_candidates": self.n_candidates,
+            "n_clauses_raw": self.n_clauses_raw,
+            "n_clauses": self.n_clauses,
+            "nnz": int(self.problem.nnz),
+            "n_empty_clauses": len(self.empty_clauses),
+            "runtime_s": round(self.runtime_s, 4),
+        }
+
+    def save(self, path) -> None:
+        """Write an ``.npz`` that ``lpopt solve`` and :meth:`load` read back (atomic)."""
+        from .problem import save_problem
+
+        extras = {
+            "candidates_xy": self.candidates,
+            "clause_trajectory": self.clause_trajectory,
+            "clause_start": self.clause_start,
+            "clause_stop": self.clause_stop,
+            "clause_multiplicity": self.clause_multiplicity,
+            "empty_clauses": np.asarray(self.empty_clauses, dtype=np.int64).reshape(-1, 3),
+        }
+        meta = {
+            "kind": "lpopt-coverage",
+            "scenario": self.scenario,
+            "n_trajectories": self.n_trajectories,
+            "n_starts": self.n_starts,
+            "n_clauses_raw": self.n_clauses_raw,
+            "runtime_s": self.runtime_s,
+        }
+        save_problem(path, self.problem, extras=extras, meta=meta)
+
+    @classmethod
+    def load(cls, path) -> "CoverageResult":
+        """Read a file written by :meth:`save`; an ``.npz`` of another kind is an error."""
+        from .problem import load_problem
+
+        loaded = load_problem(path)
+        meta = loaded.meta or {}
+        if meta.get("kind") != "lpopt-coverage":
+            raise InputError(f"{path}: not a coverage file written by 'lpopt coverage' "
+                             f"(meta kind = {meta.get('kind')!r})")
+        ex = loaded.extras
+        for key in ("candidates_xy", "clause_trajectory", "clause_start", "clause_stop",
+                    "clause_multiplicity", "empty_clauses"):
+            if key not in ex:
+                raise InputError(f"{path}: coverage file lacks the array {key!r}")
+        return cls(
+            problem=loaded.problem, candidates=ex["candidates_xy"],
+            clause_trajectory=ex["clause_trajectory"], clause_start=ex["clause_start"],
+            clause_stop=ex["clause_stop"], clause_multiplicity=ex["clause_multiplicity"],
+            n_trajectories=int(meta["n_trajectories"]), n_starts=int(meta["n_starts"]),
+            n_clauses_raw=int(meta["n_clauses_raw"]),
+            empty_clauses=tuple(tuple(int(v) for v in row) for row in ex["empty_clauses"]),
+            runtime_s=float(meta["runtime_s"]), scenario=meta.get("scenario", {}),
+        )
+
+
+# Worker-process state: the setup is sent once per worker, not once per trajectory.
+_WORKER: dict = {}
+
+
+def _init_worker(setup: SensorSetup, trajectories, reference: bool) -> None:
+    _WORKER["setup"] = setup
+    _WORKER["trajectories"] = trajectories
+    _WORKER["reference"] = reference
+
+
+def _work(i: int) -> TrajectoryClauses:
+    traj = _WORKER["trajectories"][i]
+    fn = trajectory_clauses_reference if _WORKER["reference"] else trajectory_clauses
+    return fn(trajectory_states(traj), traj.ts_s, _WORKER["setup"])
+
+
+def trajectory_states(traj) -> np.ndarray:
+    """(K, 5) nominal states [x, y, theta, v, omega] of a :class:`Trajectory`."""
+    return np.column_stack([traj.xy, traj.theta, traj.v, traj.omega]).astype(np.float64)
+
+
+def setup_from_environment(env, scenario) -> SensorSetup:
+    """The :class:`SensorSetup` of a built environment and its scenario."""
+    return SensorSetup(
+        walls=np.asarray(env.plan.walls, dtype=np.float64),
+        candidates=np.asarray(env.candidates, dtype=np.float64),
+        robot=scenario.robot, noise=scenario.noise, camera=scenario.camera,
+        rgbd=scenario.rgbd, placement=scenario.placement,
+    )
+
+
+def build_coverage(scenario, *, env=None, workers: int = 1, reference: bool = False,
+                   strict: bool = False, show_progress: bool = True) -> CoverageResult:
+    """Generate, merge and package every clause of a scenario.
+
+    Parameters
+    ----------
+    scenario : lpopt.scenario.Scenario
+        Its ``rgbd.enabled`` decides whether wall measurements are used.
+    env : Environment, optional
+        A prebuilt environment of ``scenario`` (built when omitted).
+    workers : int
+        Processes for the per-trajectory work; the result does not depend on it.
+    reference : bool
+        Use the naive reference generator (slow; for tests and benchmarks).
+    strict : bool
+        Raise :class:`~lpopt.errors.InfeasibleBoundError` on the first empty clause instead
+        of keeping it.
+    show_progress : bool
+        Show a progress bar on a terminal.
+
+    Returns
+    -------
+    CoverageResult
+    """
+    from .problem import CoverageProblem
+    from .scenario import build_environment
+
+    if not isinstance(workers, int) or workers < 1:
+        raise InputError(f"workers must be a positive integer, got {workers!r}")
+    t0 = time.perf_counter()
+    if env is None:
+        env = build_environment(scenario)
+    setup = setup_from_environment(env, scenario)
+    trajs = tuple(env.trajectories)
+    n_traj = len(trajs)
+    workers = min(workers, max(n_traj, 1), os.cpu_count() or 1)
+    bar = progress(total=n_traj, desc="clauses", unit="traj", disable=not show_progress or None) \
+        if show_progress else progress(total=n_traj, disable=True)
+    results: list[TrajectoryClauses] = []
+    try:
+        if workers == 1:
+            _init_worker(setup, trajs, reference)
+            for i in range(n_traj):
+                results.append(_work(i))
+                bar.update(1)
+        else:
+            chunk = max(1, n_traj // (workers * 8))
+            with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
+                                     initargs=(setup, trajs, reference)) as pool:
+                for res in pool.map(_work, range(n_traj), chunksize=chunk):
+                    results.append(res)
+                    bar.update(1)
+    finally:
+        bar.close()
+        _WORKER.clear()
+
+    empty = []
+    for i, r in enumerate(results):
+        lengths = np.diff(r.indptr)
+        for j in np.flatnonzero(lengths == 0):
+            empty.append((i, int(r.starts[j]), int(r.stops[j])))
+    if empty:
+        i, q, k = empty[0]
+        msg = (f"the bound xi = {scenario.placement.xi_m} m cannot be met by any placement: "
+               f"{len(empty)} clause(s) with no candidate in view, first on trajectory {i} "
+               f"(start step {q}, exceeded at step {k})")
+        if strict:
+            raise InfeasibleBoundError(msg)
+        log.warning(msg)
+
+    counts = [r.n_clauses for r in results]
+    n_raw = int(sum(counts))
+    indptr = np.zeros(n_raw + 1, np.int64)
+    if n_raw:
+        lengths = np.concatenate([np.diff(r.indptr) for r in results])
+        indptr[1:] = np.cumsum(lengths)
+        indices = np.concatenate([r.indices for r in results]).astype(np.int32)
+        traj_of = np.repeat(np.arange(n_traj), counts)
+        start_of = np.concatenate([r.starts for r in results])
+        stop_of = np.concatenate([r.stops for r in results])
+    else:
+        indices = np.zeros(0, np.int32)
+        traj_of = start_of = stop_of = np.zeros(0, np.int64)
+    keep, inverse = merge_identical_rows(indptr, indices)
+    multiplicity = np.bincount(inverse, minlength=keep.shape[0]).astype(np.int64)
+    sub_ptr = np.zeros(keep.shape[0] + 1, np.int64)
+    sub_ptr[1:] = np.cumsum(indptr[keep + 1] - indptr[keep])
+    kept_row = np.zeros(n_raw, bool)
+    kept_row[keep] = True
+    sub_idx = indices[np.repeat(kept_row, np.diff(indptr))]
+    n_cand = int(setup.candidates.shape[0])
+    matrix = sp.csr_matrix((np.ones(sub_idx.shape[0], bool), sub_idx, sub_ptr),
+                           shape=(keep.shape[0], n_cand))
+    problem = CoverageProblem(matrix, name=getattr(scenario, "name", ""))
+    scen = scenario.to_dict() if hasattr(scenario, "to_dict") else {}
+    return CoverageResult(
+        problem=problem, candidates=setup.candidates,
+        clause_trajectory=traj_of[keep].astype(np.int64),
+        clause_start=start_of[keep].astype(np.int64),
+        clause_stop=stop_of[keep].astype(np.int64),
+        clause_multiplicity=multiplicity,
+        n_trajectories=n_traj, n_starts=int(sum(r.n_starts for r in results)),
+        n_clauses_raw=n_raw, empty_clauses=tuple(empty),
+        runtime_s=time.perf_counter() - t0, scenario=scen,
+    )

@@ -1,0 +1,214 @@
+"""Verification of a placement by simulation: the full EKF along every trajectory.
+
+Unlike the clause model, which assumes a reset to P_reset at every possible start, the
+verifier runs one EKF per trajectory from the known initial pose (P_0 = P_reset) with a
+camera update from every placed landmark in view (inside the detection area, line of sight),
+and reports the largest f(P) reached. With missed detections (``miss_prob > 0``) a Monte
+Carlo drops whole *encounters* — a maximal run of consecutive steps in which one landmark is
+in view — independently with probability ``miss_prob``, which is the event the seed's zeta
+counts (a landmark passed by and not detected).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from . import _kernels
+from ._io import progress
+from .coverage import SensorSetup, reset_covariances, trajectory_states
+from .errors import InputError
+
+__all__ = ["TrajectoryCheck", "VerifyResult", "verify_placement", "landmark_encounters"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class TrajectoryCheck:
+    """Outcome on one trajectory.
+
+    Attributes
+    ----------
+    max_uncertainty_m : float
+        Largest f(P_k) along the trajectory with every detection made.
+    n_landmarks_met : int
+        Distinct placed landmarks seen along the trajectory (m_i of the seed's zeta).
+    n_encounters : int
+        Encounters (runs of consecutive steps with one landmark in view).
+    violation_rate : float or None
+        Fraction of Monte Carlo runs in which f(P) exceeded xi (None without Monte Carlo).
+    """
+
+    max_uncertainty_m: float
+    n_landmarks_met: int
+    n_encounters: int
+    violation_rate: float | None = None
+
+
+@dataclass(frozen=True)
+class VerifyResult:
+    trajectories: tuple
+    xi_m: float
+    miss_prob: float
+    runs: int
+    seed: int | None
+    runtime_s: float
+
+    @property
+    def max_uncertainty_m(self) -> float:
+        return max((t.max_uncertainty_m for t in self.trajectories), default=0.0)
+
+    @property
+    def n_violating(self) -> int:
+        """Trajectories whose f(P) exceeds xi with every detection made."""
+        return int(sum(t.max_uncertainty_m > self.xi_m for t in self.trajectories))
+
+    @property
+    def violation_rate(self) -> float | None:
+        """Mean over trajectories of the Monte Carlo violation rate (None without runs)."""
+        rates = [t.violation_rate for t in self.trajectories if t.violation_rate is not None]
+        return float(np.mean(rates)) if rates else None
+
+    def summary(self) -> dict:
+        """The JSON keys of ``lpopt verify --json``."""
+        return {
+            "n_trajectories": len(self.trajectories),
+            "max_uncertainty_m": self.max_uncertainty_m,
+            "n_violating": self.n_violating,
+            "violation_rate": self.violation_rate,
+            "xi_m": self.xi_m,
+            "miss_prob": self.miss_prob,
+            "runs": self.runs,
+            "seed": self.seed,
+            "runtime_s": round(self.runtime_s, 4),
+        }
+
+
+def landmark_encounters(vis: sp.csr_matrix):
+    """Split a (K, L) visibility matrix into encounters.
+
+    Returns
+    -------
+    steps, landmarks, encounter : (N,) int64
+        One entry per (step, landmark) sighting in (landmark, step) order, and the encounter
+        number it belongs to; an encounter is a maximal run of consecutive steps in which that landmark is seen.
+    n_encounters : int
+    """
+    coo = vis.tocoo()
+    order = np.lexsort((coo.row, coo.col))
+    steps = coo.row[order].astype(np.int64)
+    lms = coo.col[order].astype(np.int64)
+    if steps.size == 0:
+        return steps, lms, np.zeros(0, np.int64), 0
+    new = np.ones(steps.size, bool)
+    new[1:] = (lms[1:] != lms[:-1]) | (steps[1:] != steps[:-1] + 1)
+    enc = np.cumsum(new) - 1
+    return steps, lms, enc, int(enc[-1] + 1)
+
+
+def _camera_rows_for(states, steps, landmarks_xy, camera):
+    from .sensors.models import camera_rows
+
+    H = np.empty((steps.size * 3, 5))
+    var = np.empty(steps.size * 3)
+    for i, (k, lm) in enumerate(zip(steps, landmarks_xy)):
+        h, v = camera_rows(states[k], np.array([lm[0], lm[1], 0.0]), camera)
+        H[3 * i:3 * i + 3] = h
+        var[3 * i:3 * i + 3] = v
+    return H, var
+
+
+def _trace(lin, P0, K, steps, H, var, keep_sighting):
+    """f(P_k) for k = 0..K-1 with the camera rows of the kept sightings."""
+    sel = np.flatnonzero(keep_sighting)
+    order = sel[np.argsort(steps[sel], kind="stable")]
+    counts = np.bincount(steps[order], minlength=K) * 3
+    ptr = np.zeros(K + 1, np.int64)
+    ptr[1:] = np.cumsum(counts)
+    rows = (3 * order[:, None] + np.arange(3)).ravel()
+    return _kernels.covariance_trace(
+        np.ascontiguousarray(lin.F, np.float64), np.ascontiguousarray(lin.Q, np.float64),
+        np.ascontiguousarray(lin.meas_ptr, np.int64),
+        np.ascontiguousarray(lin.meas_h, np.float64).reshape(-1, 5),
+        np.ascontiguousarray(lin.meas_var, np.float64), np.ascontiguousarray(P0),
+        ptr, np.ascontiguousarray(H[rows]).reshape(-1, 5), np.ascontiguousarray(var[rows]),
+    )
+
+
+def verify_placement(scenario, landmarks_xy, *, env=None, miss_prob: float = 0.0,
+                     runs: int = 0, seed: int | np.random.Generator | None = 0,
+                     show_progress: bool = True) -> VerifyResult:
+    """Run the full EKF with the placed landmarks along every trajectory of ``scenario``.
+
+    Parameters
+    ----------
+    scenario : lpopt.scenario.Scenario
+    landmarks_xy : (L, 2) array_like
+        Placed landmark positions [m].
+    env : Environment, optional
+        Prebuilt environment of ``scenario``.
+    miss_prob : float in [0, 1]
+        Probability that an encounter with a landmark is missed (Monte Carlo only).
+    runs : int
+        Monte Carlo runs per trajectory (0: no Monte Carlo).
+    seed : int, Generator or None
+        Seed of the Monte Carlo.
+
+    Returns
+    -------
+    VerifyResult
+    """
+    from .scenario import build_environment
+    from .sensors.linearise import linearise
+    from .sensors.visibility import visible_candidates
+
+    lm = np.asarray(landmarks_xy, dtype=np.float64).reshape(-1, 2) \
+        if np.size(landmarks_xy) else np.zeros((0, 2))
+    if not np.all(np.isfinite(lm)):
+        raise InputError("placement: landmark coordinates must be finite numbers")
+    if not (0.0 <= float(miss_prob) <= 1.0) or np.isnan(miss_prob):
+        raise InputError(f"miss_prob must be in [0, 1], got {miss_prob!r}")
+    if not isinstance(runs, (int, np.integer)) or runs < 0:
+        raise InputError(f"runs must be a non-negative integer, got {runs!r}")
+    t0 = time.perf_counter()
+    if env is None:
+        env = build_environment(scenario)
+    walls = np.asarray(env.plan.walls, dtype=np.float64)
+    use_walls = bool(scenario.rgbd.enabled)
+    rng = np.random.default_rng(seed)
+    xi = float(scenario.placement.xi_m)
+    checks = []
+    for traj in progress(env.trajectories, desc="verify", unit="traj",
+                         disable=None if show_progress else True):
+        states = trajectory_states(traj)
+        K = states.shape[0]
+        lin = linearise(states, traj.ts_s, scenario.robot, scenario.noise,
+                        walls=walls if use_walls else None,
+                        rgbd=scenario.rgbd if use_walls else None)
+        P0 = reset_covariances(states[:1, 2], scenario.robot, scenario.noise, scenario.camera)[0]
+        if lm.shape[0]:
+            vis = sp.csr_matrix(visible_candidates(states[:, :3], lm, walls, scenario.camera),
+                                dtype=bool)
+        else:
+            vis = sp.csr_matrix((K, 0), dtype=bool)
+        steps, lms, enc, n_enc = landmark_encounters(vis)
+        H, var = _camera_rows_for(states, steps, lm[lms], scenario.camera)
+        f_all = _trace(lin, P0, K, steps, H, var, np.ones(steps.size, bool))
+        rate = None
+        if runs > 0:
+            bad = 0
+            for _ in range(runs):
+                hit = rng.random(n_enc) >= miss_prob
+                f = _trace(lin, P0, K, steps, H, var, hit[enc])
+                bad += bool(np.max(f) > xi)
+            rate = bad / runs
+        checks.append(TrajectoryCheck(float(np.max(f_all)), int(np.unique(lms).size), n_enc,
+                                      rate))
+    return VerifyResult(tuple(checks), xi, float(miss_prob), int(runs),
+                        seed if isinstance(seed, (int, type(None))) else None,
+                        time.perf_counter() - t0)
