@@ -1,0 +1,192 @@
+"""``lpopt coverage``, ``lpopt place`` and ``lpopt verify``."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import click
+import numpy as np
+
+from . import emit_json, main
+from .._io import atomic_open, set_quiet
+from ..errors import InputError
+
+_RGBD = click.option("--rgbd/--no-rgbd", default=None,
+                     help="Use the RGB-D wall measurements (default: as the scenario says).")
+_JSON = click.option("--json", "as_json", is_flag=True,
+                     help="Print exactly one JSON object on stdout.")
+
+
+def _scenario(name: str, rgbd):
+    from ..pipeline import with_sensors
+    from ..scenario import load_scenario
+
+    return with_sensors(load_scenario(name), rgbd)
+
+
+@main.command("coverage")
+@click.argument("scenario")
+@_RGBD
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False),
+              help="Coverage file to write (.npz).")
+@click.option("--workers", default=1, show_default=True, type=click.IntRange(min=1),
+              help="Processes for clause generation.")
+@click.option("--reference", is_flag=True, help="Use the slow naive reference generator.")
+@_JSON
+def coverage_cmd(scenario, rgbd, out, workers, reference, as_json):
+    """Generate the clause (coverage) matrix of SCENARIO and save it as an .npz."""
+    from ..coverage import build_coverage
+
+    set_quiet(as_json)
+    if not out.endswith(".npz"):
+        raise InputError(f"--out: the coverage file must end in .npz, got {out!r}")
+    scen = _scenario(scenario, rgbd)
+    cov = build_coverage(scen, workers=workers, reference=reference, show_progress=not as_json)
+    cov.save(out)
+    summary = cov.summary()
+    if as_json:
+        emit_json(summary)
+    else:
+        click.echo(f"{scen.name} ({'rgbd' if scen.rgbd.enabled else 'no_rgbd'}): "
+                   f"{summary['n_trajectories']} trajectories, {summary['n_candidates']} "
+                   f"candidates, {summary['n_clauses_raw']} clauses -> {summary['n_clauses']} "
+                   f"distinct ({summary['nnz']} nonzeros) in {summary['runtime_s']:.2f} s; "
+                   f"wrote {out}")
+        if cov.empty_clauses:
+            t, q, k = cov.empty_clauses[0]
+            click.echo(f"warning: {len(cov.empty_clauses)} clause(s) without any candidate "
+                       f"(first: trajectory {t}, steps {q}-{k}): no placement meets the bound",
+                       err=True)
+
+
+def write_placement_csv(path, candidates_xy, selected, meta: dict) -> None:
+    """CSV ``candidate,x_m,y_m`` plus a ``.meta.json`` sidecar with the provenance (atomic)."""
+    path = Path(path)
+    sel = np.asarray(selected, dtype=np.int64)
+    with atomic_open(path, "w", newline="") as fh:
+        fh.write("candidate,x_m,y_m\n")
+        for j in sel:
+            fh.write(f"{int(j)},{candidates_xy[j, 0]:.6f},{candidates_xy[j, 1]:.6f}\n")
+    with atomic_open(path.with_suffix(path.suffix + ".meta.json"), "w") as fh:
+        json.dump(meta, fh, indent=2, sort_keys=True, default=str)
+
+
+def read_placement_csv(path) -> np.ndarray:
+    """Landmark coordinates (L, 2) from a placement CSV with columns x_m, y_m."""
+    import pandas as pd
+
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"placement file {path}: no such file")
+    try:
+        df = pd.read_csv(p, comment="#")
+    except Exception as exc:  # pandas raises several parser error types
+        raise InputError(f"placement file {path}: not a readable CSV ({exc})") from None
+    missing = [c for c in ("x_m", "y_m") if c not in df.columns]
+    if missing:
+        raise InputError(f"placement file {path}: missing column(s) {missing}; "
+                         f"expected candidate,x_m,y_m")
+    xy = df[["x_m", "y_m"]].to_numpy()
+    if xy.size and not (np.issubdtype(xy.dtype, np.number) and np.all(np.isfinite(xy))):
+        raise InputError(f"placement file {path}: x_m and y_m must be finite numbers")
+    return xy.astype(float).reshape(-1, 2)
+
+
+@main.command("place")
+@click.argument("scenario")
+@_RGBD
+@click.option("--cover", "cover_n", default=1, show_default=True, type=click.IntRange(min=1),
+              help="Cover factor n: every clause covered min(n, |S|) times.")
+@click.option("--method", default="highs", show_default=True, help="Solver method.")
+@click.option("--time-limit", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Solver time limit [s].")
+@click.option("--seed", default=0, show_default=True, type=int, help="Solver seed.")
+@click.option("--miss-prob", type=click.FloatRange(0, 1), default=None,
+              help="Miss probability gamma_f: search the smallest cover factor instead of --cover.")
+@click.option("--confidence", type=click.FloatRange(0, 1, max_open=True), default=0.95,
+              show_default=True, help="Required success probability nu_d (with --miss-prob).")
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False),
+              help="Placement CSV to write (candidate,x_m,y_m).")
+@click.option("--workers", default=1, show_default=True, type=click.IntRange(min=1))
+@click.option("--no-cache", is_flag=True, help="Rebuild the coverage matrix.")
+@_JSON
+def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, miss_prob, confidence, out,
+              workers, no_cache, as_json):
+    """Place landmarks for SCENARIO and write them as CSV."""
+    from ..pipeline import coverage_for, place_on_coverage, placement_summary
+
+    set_quiet(as_json)
+    t0 = time.perf_counter()
+    scen = _scenario(scenario, rgbd)
+    cov = coverage_for(scen, workers=workers, use_cache=not no_cache, show_progress=not as_json)
+    extra = {}
+    if miss_prob is not None:
+        from ..missed_search import search_cover_factor
+
+        res = search_cover_factor(scen, cov, miss_prob=miss_prob, confidence=confidence,
+                                  method=method, time_limit=time_limit, seed=seed)
+        outcome = res.outcome
+        extra = res.summary()
+    else:
+        outcome = place_on_coverage(cov, cover_n=cover_n, method=method, time_limit=time_limit,
+                                    seed=seed)
+    pl = outcome.placement
+    summary = placement_summary(pl, outcome.n_rows, outcome.n_cols)
+    summary.update(n_candidates=cov.n_candidates, n_clauses=cov.n_clauses,
+                   cover_n=outcome.cover_n, n_capped=outcome.n_capped, **extra)
+    if pl.selected is not None:
+        write_placement_csv(out, cov.candidates, pl.selected, {
+            "scenario": scen.to_dict(), "method": method, "cover_n": outcome.cover_n,
+            "time_limit_s": time_limit, "seed": seed, "miss_prob": miss_prob,
+            "confidence": confidence if miss_prob is not None else None,
+            "status": summary["status"], "objective": pl.objective,
+            "lower_bound": pl.lower_bound, "reduction": outcome.reduction,
+            "runtime_s": time.perf_counter() - t0,
+        })
+    if as_json:
+        emit_json(summary)
+    else:
+        n = "no" if pl.selected is None else len(pl.selected)
+        click.echo(f"{scen.name}: {n} landmarks ({summary['status']}, method {method}, "
+                   f"n = {outcome.cover_n}); " + (f"wrote {out}" if pl.selected is not None
+                                                  else f"nothing written: {pl.message}"))
+    if pl.selected is None:
+        raise SystemExit(1)
+
+
+@main.command("verify")
+@click.argument("scenario")
+@click.argument("placement", type=click.Path(dir_okay=False))
+@_RGBD
+@click.option("--miss-prob", type=click.FloatRange(0, 1), default=0.0, show_default=True,
+              help="Probability that a landmark encounter is missed (Monte Carlo).")
+@click.option("--runs", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Monte Carlo runs per trajectory.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Monte Carlo seed.")
+@_JSON
+def verify_cmd(scenario, placement, rgbd, miss_prob, runs, seed, as_json):
+    """Run the full EKF with the landmarks of PLACEMENT along every trajectory of SCENARIO."""
+    from ..verify import verify_placement
+
+    set_quiet(as_json)
+    scen = _scenario(scenario, rgbd)
+    xy = read_placement_csv(placement)
+    res = verify_placement(scen, xy, miss_prob=miss_prob, runs=runs, seed=seed,
+                           show_progress=not as_json)
+    summary = res.summary()
+    if as_json:
+        summary["trajectories"] = [
+            {"max_uncertainty_m": t.max_uncertainty_m, "n_landmarks_met": t.n_landmarks_met,
+             "violation_rate": t.violation_rate, **({"success_zeta": t.success_zeta}
+                                                    if hasattr(t, "success_zeta") else {})}
+            for t in res.trajectories]
+        emit_json(summary)
+    else:
+        click.echo(f"{scen.name}: {len(xy)} landmarks, {summary['n_trajectories']} trajectories, "
+                   f"max f(P) = {summary['max_uncertainty_m']:.4f} m (xi = {res.xi_m} m), "
+                   f"{summary['n_violating']} trajectories above xi"
+                   + ("" if res.violation_rate is None else
+                      f"; Monte Carlo violation rate {res.violation_rate:.4f} "
+                      f"(miss prob {miss_prob}, {runs} runs)"))

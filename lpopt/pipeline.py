@@ -1,0 +1,136 @@
+"""From a scenario to a placement: cached coverage, cover factor, reductions, solve.
+
+The steps every user-facing command shares (``lpopt place``, ``lpopt reproduce``):
+
+1. :func:`coverage_for` — the scenario's clause matrix, from the cache when the scenario and
+   the code that builds clauses are unchanged (:mod:`lpopt.cache`);
+2. :func:`place_on_coverage` — cover factor n (need = min(n, |S|)), the exact reductions,
+   a solver method, and the answer mapped back to candidate indices.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["PlaceOutcome", "coverage_for", "place_on_coverage", "with_sensors",
+           "placement_summary"]
+
+log = logging.getLogger(__name__)
+
+
+def with_sensors(scenario, rgbd: bool | None):
+    """The scenario with the RGB-D camera switched on or off (``None``: as configured)."""
+    if rgbd is None:
+        return scenario
+    return dataclasses.replace(scenario, rgbd=dataclasses.replace(scenario.rgbd,
+                                                                  enabled=bool(rgbd)))
+
+
+def coverage_for(scenario, *, env=None, workers: int = 1, use_cache: bool = True,
+                 cache_dir=None, show_progress: bool = True):
+    """The :class:`~lpopt.coverage.CoverageResult` of ``scenario``, cached on disk.
+
+    Parameters
+    ----------
+    scenario : lpopt.scenario.Scenario
+    env : Environment, optional
+        Prebuilt environment (saves rebuilding it on a cache miss).
+    workers : int
+        Processes for clause generation on a cache miss.
+    use_cache : bool
+        Read and write the cache (``--no-cache`` turns it off: always rebuild, then store).
+    cache_dir : path, optional
+        Cache folder (default :func:`lpopt.cache.default_cache_dir`).
+    """
+    from . import cache
+    from .coverage import CoverageResult, build_coverage
+
+    path = cache.coverage_path(scenario, cache_dir)
+    if use_cache and path.exists():
+        try:
+            cov = CoverageResult.load(path)
+            log.info("coverage of %s from cache %s", scenario.name, path)
+            return cov
+        except InputError as exc:  # a damaged cache entry is rebuilt, never trusted
+            log.warning("ignoring unreadable cache file %s: %s", path, exc)
+    cov = build_coverage(scenario, env=env, workers=workers, show_progress=show_progress)
+    try:
+        cov.save(path)
+    except OSError as exc:  # a read-only cache must not fail the computation
+        log.warning("could not write cache file %s: %s", path, exc)
+    return cov
+
+
+@dataclass(frozen=True)
+class PlaceOutcome:
+    """A solved placement on a coverage problem.
+
+    Attributes
+    ----------
+    placement : lpopt.solvers.Placement
+        ``selected`` holds original candidate indices.
+    cover_n : int
+    n_capped : int
+        Rows whose need was capped at their size (fewer than n candidates in view).
+    reduction : dict
+        Before/after counts of the exact reductions.
+    n_rows, n_cols : int
+        Size of the problem handed to the solver (after reductions).
+    """
+
+    placement: object
+    cover_n: int
+    n_capped: int
+    reduction: dict
+    n_rows: int
+    n_cols: int
+
+
+def place_on_coverage(cov, *, cover_n: int = 1, method: str = "highs", time_limit=None,
+                      seed=0, strict: bool = False, options=None) -> PlaceOutcome:
+    """Solve the placement problem of a coverage result with cover factor ``cover_n``.
+
+    Parameters
+    ----------
+    cov : lpopt.coverage.CoverageResult
+    cover_n : int >= 1
+        Every clause must be covered ``min(n, |S|)`` times (``strict``: n times, so a
+        clause with fewer candidates makes the problem INFEASIBLE).
+    method, time_limit, seed, options
+        Passed to :func:`lpopt.solvers.solve`.
+    """
+    from .solvers import solve
+
+    if isinstance(cover_n, bool) or not isinstance(cover_n, (int, np.integer)) or cover_n < 1:
+        raise InputError(f"cover factor n must be an integer >= 1, got {cover_n!r}")
+    prob_n, n_capped = cov.problem.with_cover(int(cover_n), strict=strict)
+    red = prob_n.reduce()
+    pl = solve(red.problem, method, time_limit=time_limit, seed=seed, options=options)
+    if pl.selected is not None:
+        pl = dataclasses.replace(pl, selected=red.to_original(pl.selected))
+    return PlaceOutcome(pl, int(cover_n), int(n_capped), red.counts(),
+                        red.problem.n_rows, red.problem.n_cols)
+
+
+def placement_summary(placement, n_rows: int, n_cols: int) -> dict:
+    """The solve JSON keys of DESIGN.md for a placement."""
+    sel = placement.selected
+    return {
+        "method": placement.method,
+        "status": placement.status.name if hasattr(placement.status, "name")
+        else str(placement.status),
+        "objective": placement.objective,
+        "lower_bound": placement.lower_bound,
+        "gap": placement.gap,
+        "n_selected": None if sel is None else int(len(sel)),
+        "selected": None if sel is None else [int(i) for i in sel],
+        "runtime_s": placement.runtime_s,
+        "n_rows": int(n_rows),
+        "n_cols": int(n_cols),
+    }
