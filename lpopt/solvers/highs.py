@@ -1,0 +1,144 @@
+"""Exact set multicover with HiGHS through highspy directly (no modelling layer)."""
+
+from __future__ import annotations
+
+import logging
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..problem import CoverageProblem
+from ._common import (Placement, Status, check_options, covers_all, integral_costs,
+                      make_placement, new_highs, proven_by_bound, seed_to_int)
+from .greedy import greedy_order
+
+__all__ = ["highs", "build_highs_model", "HIGHS_OPTIONS"]
+
+logger = logging.getLogger(__name__)
+
+#: Options :func:`highs` accepts in ``options``.
+HIGHS_OPTIONS = {
+    "write_model": "path of an .mps or .lp file to export the model to before solving",
+    "warm_start": "start from the greedy placement (default True)",
+    "mip_rel_gap": "relative gap at which HiGHS stops (default 0: prove optimality)",
+}
+
+
+def build_highs_model(problem: CoverageProblem, *, integer: bool = True):
+    """The model min c.a s.t. A a >= need, 0 <= a <= 1 (a integer) as a ``highspy.HighsLp``.
+
+    The constraint matrix is passed column-wise (CSC arrays), which is HiGHS's native
+    layout, so no per-entry Python work happens.
+    """
+    import highspy
+
+    csc = problem.csc
+    lp = highspy.HighsLp()
+    lp.num_col_ = problem.n_cols
+    lp.num_row_ = problem.n_rows
+    lp.col_cost_ = np.asarray(problem.costs, dtype=np.float64)
+    lp.col_lower_ = np.zeros(problem.n_cols)
+    lp.col_upper_ = np.ones(problem.n_cols)
+    lp.row_lower_ = np.asarray(problem.need, dtype=np.float64)
+    lp.row_upper_ = np.full(problem.n_rows, highspy.kHighsInf)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.num_col_ = problem.n_cols
+    lp.a_matrix_.num_row_ = problem.n_rows
+    lp.a_matrix_.start_ = csc.indptr.astype(np.int32)
+    lp.a_matrix_.index_ = csc.indices.astype(np.int32)
+    lp.a_matrix_.value_ = np.ones(csc.nnz)
+    if integer:
+        lp.integrality_ = [highspy.HighsVarType.kInteger] * problem.n_cols
+    return lp
+
+
+def _apply_common_options(h, problem: CoverageProblem, *, time_limit, seed, mip_rel_gap):
+    if time_limit is not None:
+        h.setOptionValue("time_limit", float(time_limit))
+    s = seed_to_int(seed)
+    if s is not None:
+        h.setOptionValue("random_seed", s)
+    h.setOptionValue("mip_rel_gap", float(mip_rel_gap))
+    # With integer costs every objective is an integer: a gap below 1 is a proof.
+    h.setOptionValue("mip_abs_gap", 1.0 - 1e-6 if integral_costs(problem) else 1e-9)
+
+
+def highs(problem: CoverageProblem, *, time_limit=None, seed=None, options=None) -> Placement:
+    """Solve the multicover ILP with highspy, warm-started from the greedy placement.
+
+    ``options``: ``write_model`` (export to MPS/LP, by file suffix), ``warm_start``
+    (default True), ``mip_rel_gap`` (default 0). ``seed`` sets HiGHS's ``random_seed``.
+    The lower bound is HiGHS's ``mip_dual_bound`` (rounded up when every cost is an
+    integer). A placement is returned only after it is checked against every row.
+    """
+    import highspy
+
+    opts = check_options("highs", options, HIGHS_OPTIONS)
+    mip_rel_gap = float(opts.get("mip_rel_gap", 0.0))
+    if not (0.0 <= mip_rel_gap < 1.0):
+        raise InputError(f"options['mip_rel_gap']: must lie in [0, 1), got {mip_rel_gap}")
+    h = new_highs()
+    _apply_common_options(h, problem, time_limit=time_limit, seed=seed, mip_rel_gap=mip_rel_gap)
+    h.passModel(build_highs_model(problem))
+    if "write_model" in opts:
+        out = Path(opts["write_model"])
+        if out.suffix.lower() not in (".mps", ".lp"):
+            raise InputError(f"options['write_model']: must end in .mps or .lp, got {out}")
+        out.parent.mkdir(parents=True, exist_ok=True)
+        h.writeModel(str(out))
+    info: dict = {}
+    if opts.get("warm_start", True):
+        picks, n_open = greedy_order(problem)
+        if n_open == 0:
+            sol = highspy.HighsSolution()
+            x = np.zeros(problem.n_cols)
+            x[picks] = 1.0
+            sol.col_value = x.tolist()
+            sol.value_valid = True
+            h.setSolution(sol)
+            info["warm_start_objective"] = float(problem.costs[picks].sum())
+    h.run()
+    return _read_mip_result(h, problem, info)
+
+
+def _read_mip_result(h, problem: CoverageProblem, info: dict) -> Placement:
+    import highspy
+
+    status = h.getModelStatus()
+    hinfo = h.getInfo()
+    info.update({"highs_status": status.name, "mip_node_count": int(hinfo.mip_node_count)})
+    bound = float(hinfo.mip_dual_bound)
+    lower = None
+    if math.isfinite(bound):
+        lower = math.ceil(bound - 1e-6) if integral_costs(problem) else bound
+    if status == highspy.HighsModelStatus.kInfeasible:
+        return make_placement(problem, None, Status.INFEASIBLE,
+                              message="HiGHS proved that no placement covers every row", info=info)
+    selected = None
+    if int(hinfo.primal_solution_status) == int(highspy.SolutionStatus.kSolutionStatusFeasible):
+        x = np.asarray(h.getSolution().col_value)
+        mask = x > 0.5
+        if covers_all(problem, mask):
+            selected = np.flatnonzero(mask)
+        else:
+            logger.warning("HiGHS returned a point that leaves a row uncovered; dropped")
+    if status == highspy.HighsModelStatus.kOptimal and selected is not None:
+        objective = float(problem.costs[selected].sum())
+        if lower is None or proven_by_bound(problem, objective, lower):
+            return make_placement(problem, selected, Status.OPTIMAL, lower_bound=lower,
+                                  info=info)
+        return make_placement(problem, selected, Status.FEASIBLE, lower_bound=lower,
+                              message="HiGHS stopped at its gap tolerance", info=info)
+    limits = {highspy.HighsModelStatus.kTimeLimit, highspy.HighsModelStatus.kIterationLimit,
+              highspy.HighsModelStatus.kSolutionLimit, highspy.HighsModelStatus.kInterrupt,
+              highspy.HighsModelStatus.kObjectiveBound, highspy.HighsModelStatus.kMemoryLimit}
+    if status in limits:
+        what = "time limit" if status == highspy.HighsModelStatus.kTimeLimit else status.name
+        msg = (f"{what} reached; best placement found so far" if selected is not None
+               else f"{what} reached before any feasible placement")
+        return make_placement(problem, selected, Status.LIMIT_REACHED, lower_bound=lower,
+                              message=msg, info=info)
+    return make_placement(problem, None, Status.ERROR,
+                          message=f"HiGHS ended with model status {status.name}", info=info)

@@ -1,0 +1,103 @@
+"""Exact set multicover modelled in cvxpy and solved by HiGHS."""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+
+from ..errors import InputError, SolverUnavailableError
+from ..problem import CoverageProblem
+from ._common import (Placement, Status, check_options, covers_all, integral_costs,
+                      make_placement, new_highs, proven_by_bound, quiet_stdout, seed_to_int)
+
+__all__ = ["ilp", "ILP_OPTIONS"]
+
+logger = logging.getLogger(__name__)
+
+#: Options :func:`ilp` accepts in ``options``.
+ILP_OPTIONS = {
+    "mip_rel_gap": "relative gap at which HiGHS stops (default 0: prove optimality)",
+    "verbose": "let cvxpy and HiGHS log to the console (stderr)",
+}
+
+
+def ilp(problem: CoverageProblem, *, time_limit=None, seed=None, options=None) -> Placement:
+    """min c.a s.t. A a >= need, a Boolean: a cvxpy model solved by HiGHS.
+
+    HiGHS runs with ``mip_rel_gap = 0`` (and an absolute gap just below 1 when all costs
+    are integers), so OPTIMAL is a proof. The lower bound is HiGHS's ``mip_dual_bound``
+    read from ``solver_stats.extra_stats``. cvxpy can report values after a time limit
+    even without an incumbent; every returned placement is checked against every row and
+    dropped if it fails.
+    """
+    try:
+        import cvxpy as cp
+    except ImportError as exc:  # pragma: no cover - cvxpy is a hard dependency
+        raise SolverUnavailableError("cvxpy is not installed: pip install cvxpy") from exc
+    if "HIGHS" not in cp.installed_solvers():
+        raise SolverUnavailableError("cvxpy cannot find HiGHS: pip install highspy")
+    opts = check_options("ilp", options, ILP_OPTIONS)
+    mip_rel_gap = float(opts.get("mip_rel_gap", 0.0))
+    if not (0.0 <= mip_rel_gap < 1.0):
+        raise InputError(f"options['mip_rel_gap']: must lie in [0, 1), got {mip_rel_gap}")
+    new_highs()  # HiGHS prints its banner on stdout once per process: swallow it here
+
+    a = cp.Variable(problem.n_cols, boolean=True)
+    A = problem.matrix.astype(np.float64)
+    model = cp.Problem(cp.Minimize(np.asarray(problem.costs) @ a),
+                       [A @ a >= np.asarray(problem.need, dtype=np.float64)])
+    solver_opts = {
+        "mip_rel_gap": mip_rel_gap,
+        "mip_abs_gap": 1.0 - 1e-6 if integral_costs(problem) else 1e-9,
+        "output_flag": bool(opts.get("verbose", False)),
+    }
+    if time_limit is not None:
+        solver_opts["time_limit"] = float(time_limit)
+    s = seed_to_int(seed)
+    if s is not None:
+        solver_opts["random_seed"] = s
+    with quiet_stdout():
+        try:
+            model.solve(solver=cp.HIGHS, verbose=bool(opts.get("verbose", False)),
+                        **solver_opts)
+        except cp.error.SolverError as exc:
+            return make_placement(problem, None, Status.ERROR,
+                                  message=f"cvxpy/HiGHS failed: {exc}")
+
+    stats = model.solver_stats
+    extra = getattr(stats, "extra_stats", None)
+    info: dict = {"cvxpy_status": model.status}
+    lower = None
+    bound = getattr(extra, "mip_dual_bound", None)
+    if bound is not None and math.isfinite(float(bound)):
+        lower = math.ceil(float(bound) - 1e-6) if integral_costs(problem) else float(bound)
+    if extra is not None:
+        info["mip_node_count"] = int(getattr(extra, "mip_node_count", -1))
+
+    if model.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+        return make_placement(problem, None, Status.INFEASIBLE,
+                              message="HiGHS proved that no placement covers every row",
+                              info=info)
+    selected = None
+    if a.value is not None:
+        mask = np.asarray(a.value).ravel() > 0.5
+        if covers_all(problem, mask):
+            selected = np.flatnonzero(mask)
+        else:
+            logger.info("cvxpy returned values that leave a row uncovered; dropped")
+    if model.status == cp.OPTIMAL and selected is not None:
+        objective = float(problem.costs[selected].sum())
+        if lower is None or proven_by_bound(problem, objective, lower):
+            return make_placement(problem, selected, Status.OPTIMAL, lower_bound=lower,
+                                  info=info)
+        return make_placement(problem, selected, Status.FEASIBLE, lower_bound=lower,
+                              message="HiGHS stopped at its gap tolerance", info=info)
+    if model.status in (cp.USER_LIMIT, cp.OPTIMAL_INACCURATE):
+        msg = ("time limit reached; best placement found so far" if selected is not None
+               else "time limit reached before any feasible placement")
+        return make_placement(problem, selected, Status.LIMIT_REACHED, lower_bound=lower,
+                              message=msg, info=info)
+    return make_placement(problem, None, Status.ERROR,
+                          message=f"cvxpy ended with status {model.status}", info=info)
