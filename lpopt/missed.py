@@ -301,7 +301,9 @@ def find_cover_factor(
         )
         m = np.asarray(met(selected))
         if m.ndim != 1:
-            raise InputError(f"met(selected) must return a 1-D array of counts (T,); got shape {m.shape}")
+            raise InputError(
+                f"met(selected) must return a 1-D array of counts (T,); got shape {m.shape}"
+            )
         success = success_probability(m, n, gamma)
         m = m.astype(np.int64)
         min_success = float(success.min()) if success.size else 1.0

@@ -235,7 +235,9 @@ def zeta_monte_carlo(m, n, miss_prob, *, runs: int, seed=None) -> tuple[float, f
     """
     m_arr = _check_m(m)
     if m_arr.ndim != 0:
-        raise InputError(f"m (landmarks met) must be a single integer here; got shape {m_arr.shape}")
+        raise InputError(
+            f"m (landmarks met) must be a single integer here; got shape {m_arr.shape}"
+        )
     m_int = int(m_arr)
     n = _check_n(n)
     gamma = _check_probability(miss_prob)

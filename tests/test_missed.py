@@ -101,7 +101,11 @@ def test_success_probability_is_one_minus_zeta():
 
 @pytest.mark.parametrize(
     ("m", "n", "p", "match"),
-    [([1, -1], 2, 0.4, r"m \(landmarks met\)"), ([3], 0, 0.4, r"n \(cover"), ([3], 2, 2.0, "miss_prob")],
+    [
+        ([1, -1], 2, 0.4, r"m \(landmarks met\)"),
+        ([3], 0, 0.4, r"n \(cover"),
+        ([3], 2, 2.0, "miss_prob"),
+    ],
 )
 def test_success_probability_bad_input(m, n, p, match):
     with pytest.raises(InputError, match=match):

@@ -88,7 +88,9 @@ def test_tiny_zeta_keeps_relative_accuracy(m, n, gamma):
     assert zeta(m, n, float(gamma)) == pytest.approx(float(exact), rel=1e-12, abs=0.0)
 
 
-@pytest.mark.parametrize(("m", "n", "gamma"), [(300, 2, Fraction(99, 100)), (200, 1, Fraction(9, 10))])
+@pytest.mark.parametrize(
+    ("m", "n", "gamma"), [(300, 2, Fraction(99, 100)), (200, 1, Fraction(9, 10))]
+)
 def test_tiny_complement_keeps_relative_accuracy(m, n, gamma):
     exact = 1 - _seed_recursion(m, n, gamma)
     assert 0 < exact < Fraction(1, 10**20)
