@@ -19,7 +19,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import InputError
-from .zeta import _check_n, _check_probability, zeta_complement
+from .detection import _check_n, _check_probability, zeta_complement
 
 __all__ = [
     "landmarks_met",

@@ -18,8 +18,8 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["PlaceOutcome", "coverage_for", "place_on_coverage", "with_sensors",
-           "placement_summary"]
+__all__ = ["PlaceOutcome", "CoverFactorSearch", "coverage_for", "place_on_coverage",
+           "with_sensors", "placement_summary", "landmarks_met_along", "search_cover_factor"]
 
 log = logging.getLogger(__name__)
 
@@ -134,3 +134,94 @@ def placement_summary(placement, n_rows: int, n_cols: int) -> dict:
         "n_rows": int(n_rows),
         "n_cols": int(n_cols),
     }
+
+
+def landmarks_met_along(scenario, landmarks_xy, *, env=None) -> np.ndarray:
+    """m_i: distinct placed landmarks seen (detection area, line of sight) on each trajectory.
+
+    Parameters
+    ----------
+    scenario : lpopt.scenario.Scenario
+    landmarks_xy : (L, 2) array_like
+        Placed landmark positions [m].
+
+    Returns
+    -------
+    (T,) int64
+    """
+    from .coverage import trajectory_states
+    from .missed import landmarks_met
+    from .scenario import build_environment
+    from .sensors.visibility import visible_candidates
+
+    if env is None:
+        env = build_environment(scenario)
+    lm = np.asarray(landmarks_xy, dtype=np.float64).reshape(-1, 2)
+    walls = np.asarray(env.plan.walls, dtype=np.float64)
+    vis = [visible_candidates(trajectory_states(t)[:, :3], lm, walls, scenario.camera)
+           for t in env.trajectories]
+    return landmarks_met(vis, np.arange(lm.shape[0]))
+
+
+@dataclass(frozen=True)
+class CoverFactorSearch:
+    """A cover-factor search on a scenario (the seed's eq. 8) and the placement it chose.
+
+    Attributes
+    ----------
+    result : lpopt.missed.CoverFactorResult
+    outcome : PlaceOutcome
+        The placement for the chosen n (or for the best n tried when none works).
+    """
+
+    result: object
+    outcome: PlaceOutcome
+
+    def summary(self) -> dict:
+        r = self.result
+        return {
+            "cover_search_status": r.status,
+            "cover_n_found": r.n,
+            "miss_prob": r.miss_prob,
+            "confidence": r.confidence,
+            "min_success": float(np.min(r.success)) if r.success.size else 1.0,
+            "success_per_trajectory": [float(v) for v in r.success],
+            "landmarks_met_per_trajectory": [int(v) for v in r.m],
+            "search_history": [{"n": s.n, "n_selected": s.n_selected,
+                                "min_success": s.min_success} for s in r.history],
+        }
+
+
+def search_cover_factor(scenario, cov, *, miss_prob: float, confidence: float,
+                        method: str = "highs", time_limit=None, seed=0, env=None,
+                        n_max: int = 20) -> CoverFactorSearch:
+    """Smallest n with 1 - zeta(m_i, n) > confidence on every trajectory of ``scenario``.
+
+    Each n is solved with ``method`` on ``cov`` and m_i recounted on that placement.
+    """
+    from .missed import find_cover_factor
+    from .scenario import build_environment
+
+    if env is None:
+        env = build_environment(scenario)
+    outcomes: dict[int, PlaceOutcome] = {}
+
+    def place(n):
+        outcomes[n] = place_on_coverage(cov, cover_n=n, method=method, time_limit=time_limit,
+                                        seed=seed)
+        sel = outcomes[n].placement.selected
+        if sel is None:
+            raise InputError(f"cover factor {n}: the solver found no placement "
+                             f"({outcomes[n].placement.status.name}: "
+                             f"{outcomes[n].placement.message})")
+        return sel
+
+    def met(selected):
+        return landmarks_met_along(scenario, cov.candidates[np.asarray(selected, int)], env=env)
+
+    res = find_cover_factor(place, met, miss_prob=miss_prob, confidence=confidence,
+                            n_max=n_max)
+    chosen = res.n if res.n is not None else next(
+        (s.n for s in res.history if np.array_equal(outcomes[s.n].placement.selected,
+                                                    res.selected)), res.history[-1].n)
+    return CoverFactorSearch(res, outcomes[chosen])

@@ -14,7 +14,7 @@ from lpopt.missed import (
     landmarks_met,
     success_probability,
 )
-from lpopt.zeta import zeta
+from lpopt.detection import zeta
 
 
 def _dense_count(visibility, selected):

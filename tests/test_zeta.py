@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 import lpopt
-import lpopt.zeta as zeta_module
+import lpopt.detection as zeta_module
 from lpopt.errors import InputError
-from lpopt.zeta import zeta, zeta_complement, zeta_monte_carlo
+from lpopt.detection import zeta, zeta_complement, zeta_monte_carlo
 
 GAMMAS = (0.1, 0.4, 0.7)
 
@@ -179,14 +179,12 @@ def test_monotone_in_n_m_and_gamma():
     assert np.all(np.diff(values) >= 0)
 
 
-def test_public_export_is_callable_even_after_the_submodule_import():
-    # Importing the submodule binds it over the package's lazily exported function.
+def test_public_export_is_the_function():
     from lpopt import zeta as exported
 
     for func in (lpopt.zeta, exported):
         assert func(7, 3, 0.4) == zeta(7, 3, 0.4)
         np.testing.assert_array_equal(func([2, 9], 3, 0.4), zeta([2, 9], 3, 0.4))
-    assert lpopt.zeta.zeta_complement is zeta_complement
 
 
 @pytest.mark.parametrize(

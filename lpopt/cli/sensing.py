@@ -123,7 +123,7 @@ def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, miss_prob, conf
     cov = coverage_for(scen, workers=workers, use_cache=not no_cache, show_progress=not as_json)
     extra = {}
     if miss_prob is not None:
-        from ..missed_search import search_cover_factor
+        from ..pipeline import search_cover_factor
 
         res = search_cover_factor(scen, cov, miss_prob=miss_prob, confidence=confidence,
                                   method=method, time_limit=time_limit, seed=seed)

@@ -18,8 +18,6 @@ values; see :func:`zeta` Notes.
 from __future__ import annotations
 
 import numbers
-import sys
-import types
 
 import numpy as np
 from scipy.signal import lfilter
@@ -259,19 +257,3 @@ def zeta_monte_carlo(m, n, miss_prob, *, runs: int, seed=None) -> tuple[float, f
         done += size
     estimate = hits / runs
     return estimate, float(np.sqrt(estimate * (1.0 - estimate) / runs))
-
-
-class _CallableModule(types.ModuleType):
-    """This module, callable as :func:`zeta`.
-
-    ``lpopt.zeta`` is exported lazily as the function, but importing the submodule
-    ``lpopt.zeta`` binds the module object to the same attribute of the package. Making the
-    module callable keeps ``lpopt.zeta(m, n, miss_prob)`` working whichever happened first,
-    while ``lpopt.zeta.zeta_complement`` and ``import lpopt.zeta as module`` keep working.
-    """
-
-    def __call__(self, m, n, miss_prob):
-        return zeta(m, n, miss_prob)
-
-
-sys.modules[__name__].__class__ = _CallableModule

@@ -1,0 +1,224 @@
+"""Reproduction of the seed's Tables III and IV, with exact optima and optimality gaps.
+
+For each sensor configuration (without / with the RGB-D camera) and cover factor n = 1..7:
+the paper's count, the greedy of the seed (Sec. III-B), greedy with pruning, LP rounding,
+the exact optimum (HiGHS through highspy, with its status), the LP bound, the gap of greedy
+to the optimum, the problem sizes and the time of every stage. Writes CSV and LaTeX
+(``table3.csv``/``.tex``, ``table4.csv``/``.tex``), a ``.meta.json`` sidecar with the
+scenarios, seed, time limits and code version, and the figures of :mod:`lpopt.figures`.
+
+Table III is the corridor of the seed; Table IV is the Willow Garage office, since the seed's
+DISI building map is not available.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ._io import atomic_open, atomic_path, progress
+from .errors import InputError
+
+__all__ = ["TABLES", "TableSpec", "paper_counts", "run_table", "write_table", "COLUMNS"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class TableSpec:
+    """One of the seed's tables: which scenario reproduces it and how it is labelled."""
+
+    key: str
+    roman: str
+    scenario: str
+    paper_scenario: str
+    caption: str
+
+
+TABLES = {
+    "table3": TableSpec(
+        "table3", "III", "corridor", "corridor_4x70",
+        "Landmarks placed in the 4 m x 70 m corridor (seed Table III), 100 straight paths."),
+    "table4": TableSpec(
+        "table4", "IV", "willow", "disi_building",
+        "Landmarks placed in a real building (seed Table IV). The seed's DISI building map is "
+        "not available: lpopt uses the Willow Garage office map with 1000 room-to-room "
+        "trajectories, so the paper column is for a different building."),
+}
+
+# Table methods: column name -> solver method.
+_HEURISTICS = {"greedy": "greedy", "greedy_prune": "greedy-prune", "lp_round": "lp-round"}
+_EXACT = "highs"
+
+COLUMNS = [
+    "scenario", "sensors", "cover_n", "paper", "greedy", "greedy_prune", "lp_round", "ilp",
+    "ilp_status", "lp_bound", "gap_greedy_pct", "ilp_gap_pct", "n_candidates", "n_clauses",
+    "n_rows_reduced", "n_capped", "coverage_s", "greedy_s", "greedy_prune_s", "lp_round_s",
+    "ilp_s", "seed",
+]
+
+
+def paper_counts() -> pd.DataFrame:
+    """The seed's landmark counts (Tables III and IV), shipped with the package."""
+    with resources.files("lpopt.data").joinpath("paper_landmark_counts.csv").open() as fh:
+        return pd.read_csv(fh)
+
+
+def _paper_lookup(spec: TableSpec) -> dict:
+    df = paper_counts()
+    df = df[df["table"] == spec.roman]
+    return {(r.sensors, int(r.cover_n)): (None if pd.isna(r.landmarks) else int(r.landmarks))
+            for r in df.itertuples()}
+
+
+def run_table(table: str, *, scenario=None, cover_factors=range(1, 8), workers: int = 2,
+              use_cache: bool = True, cache_dir=None, time_limit_s: float = 60.0,
+              seed: int = 0, show_progress: bool = True) -> tuple[pd.DataFrame, dict]:
+    """Compute one table.
+
+    Parameters
+    ----------
+    table : {"table3", "table4"}
+    scenario : Scenario, optional
+        Override the table's built-in scenario (tests use a small one).
+    cover_factors : iterable of int
+    workers : int
+        Processes for clause generation.
+    use_cache, cache_dir
+        Coverage cache (see :func:`lpopt.pipeline.coverage_for`).
+    time_limit_s : float
+        Time limit of each exact solve [s]; a cell that hits it reports its gap.
+    seed : int
+        Seed of every solver.
+
+    Returns
+    -------
+    table : pandas.DataFrame with :data:`COLUMNS`
+    context : dict
+        Scenarios, environments and placements, for figures and provenance.
+    """
+    from .pipeline import coverage_for, place_on_coverage, with_sensors
+    from .scenario import build_environment, load_scenario
+
+    if table not in TABLES:
+        raise InputError(f"table must be one of {sorted(TABLES)}, got {table!r}")
+    spec = TABLES[table]
+    base = scenario if scenario is not None else load_scenario(spec.scenario)
+    paper = _paper_lookup(spec)
+    t0 = time.perf_counter()
+    env = build_environment(base)
+    env_s = time.perf_counter() - t0
+    rows, placements, scenarios, coverages = [], {}, {}, {}
+    for sensors, rgbd in (("no_rgbd", False), ("rgbd", True)):
+        scen = with_sensors(base, rgbd)
+        scenarios[sensors] = scen
+        t0 = time.perf_counter()
+        cov = coverage_for(scen, env=env, workers=workers, use_cache=use_cache,
+                           cache_dir=cache_dir, show_progress=show_progress)
+        coverage_s = time.perf_counter() - t0
+        coverages[sensors] = cov
+        for n in progress(list(cover_factors), desc=f"{table} {sensors}", unit="n",
+                          disable=None if show_progress else True):
+            row = {"scenario": base.name, "sensors": sensors, "cover_n": int(n),
+                   "paper": paper.get((sensors, int(n))), "n_candidates": cov.n_candidates,
+                   "n_clauses": cov.n_clauses, "coverage_s": round(coverage_s, 3),
+                   "seed": seed}
+            for col, method in _HEURISTICS.items():
+                out = place_on_coverage(cov, cover_n=n, method=method, seed=seed)
+                row[col] = None if out.placement.selected is None else len(out.placement.selected)
+                row[f"{col}_s"] = round(out.placement.runtime_s, 4)
+                placements[(sensors, int(n), col)] = out.placement.selected
+                if col == "lp_round":
+                    row["lp_bound"] = out.placement.lower_bound
+            ex = place_on_coverage(cov, cover_n=n, method=_EXACT, seed=seed,
+                                   time_limit=time_limit_s)
+            pl = ex.placement
+            row["ilp"] = None if pl.selected is None else len(pl.selected)
+            row["ilp_status"] = pl.status.name
+            row["ilp_s"] = round(pl.runtime_s, 4)
+            row["ilp_gap_pct"] = None if pl.gap is None else round(100.0 * pl.gap, 3)
+            row["n_rows_reduced"] = ex.n_rows
+            row["n_capped"] = ex.n_capped
+            placements[(sensors, int(n), "ilp")] = pl.selected
+            if row["ilp"] and row["greedy"] is not None:
+                row["gap_greedy_pct"] = round(100.0 * (row["greedy"] - row["ilp"]) / row["ilp"], 2)
+            else:
+                row["gap_greedy_pct"] = None
+            if row["lp_bound"] is not None:
+                row["lp_bound"] = round(float(row["lp_bound"]), 4)
+            rows.append(row)
+    df = pd.DataFrame(rows, columns=COLUMNS)
+    context = {"spec": spec, "base": base, "env": env, "env_s": env_s, "scenarios": scenarios,
+               "coverages": coverages, "placements": placements, "seed": seed,
+               "time_limit_s": time_limit_s}
+    return df, context
+
+
+def _latex(df: pd.DataFrame, spec: TableSpec) -> str:
+    """A booktabs table: one block per sensor configuration, one column per cover factor."""
+    ns = sorted(df["cover_n"].unique())
+    lines = [
+        r"\begin{table}[t]", r"\centering",
+        rf"\caption{{{spec.caption} Exact optimum by HiGHS; gap = (greedy - optimum) / optimum.}}",
+        rf"\label{{tab:{spec.key}}}",
+        r"\begin{tabular}{ll" + "r" * len(ns) + "}", r"\toprule",
+        r" & & \multicolumn{" + str(len(ns)) + r"}{c}{cover factor $n$} \\",
+        " & & " + " & ".join(str(n) for n in ns) + r" \\", r"\midrule",
+    ]
+    labels = [("paper", "paper (greedy)"), ("greedy", "greedy"),
+              ("greedy_prune", "greedy + prune"), ("lp_round", "LP rounding"),
+              ("ilp", "optimum"), ("lp_bound", "LP bound"), ("gap_greedy_pct", r"gap greedy [\%]")]
+    for sensors, title in (("no_rgbd", "no RGB-D"), ("rgbd", "RGB-D")):
+        sub = df[df["sensors"] == sensors].set_index("cover_n")
+        for i, (col, label) in enumerate(labels):
+            cells = []
+            for n in ns:
+                v = sub.at[n, col] if n in sub.index else None
+                if v is None or (isinstance(v, float) and np.isnan(v)):
+                    cells.append("--")
+                elif col == "ilp" and sub.at[n, "ilp_status"] != "OPTIMAL":
+                    cells.append(f"{int(v)}$^*$")
+                elif col in ("lp_bound", "gap_greedy_pct"):
+                    cells.append(f"{float(v):.1f}")
+                else:
+                    cells.append(str(int(v)))
+            lines.append((title if i == 0 else "") + f" & {label} & " + " & ".join(cells) + r" \\")
+        lines.append(r"\midrule" if sensors == "no_rgbd" else r"\bottomrule")
+    lines += [r"\end{tabular}", r"\end{table}", ""]
+    if (df["ilp_status"] != "OPTIMAL").any():
+        lines.insert(-3, r"\multicolumn{" + str(len(ns) + 2) +
+                     r"}{l}{$^*$ best found within the time limit, not proven optimal} \\")
+    return "\n".join(lines)
+
+
+def write_table(df: pd.DataFrame, context: dict, out_dir) -> list[Path]:
+    """Write ``<table>.csv``, ``<table>.tex`` and ``<table>.meta.json`` atomically."""
+    from . import __version__
+    from .cache import code_version
+
+    spec = context["spec"]
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    csv_path, tex_path, meta_path = (out / f"{spec.key}.csv", out / f"{spec.key}.tex",
+                                     out / f"{spec.key}.meta.json")
+    with atomic_path(csv_path) as tmp:
+        df.to_csv(tmp, index=False)
+    with atomic_open(tex_path, "w") as fh:
+        fh.write(_latex(df, spec))
+    meta = {
+        "table": spec.key, "paper_table": spec.roman, "caption": spec.caption,
+        "lpopt_version": __version__, "code_version": code_version(),
+        "seed": context["seed"], "time_limit_s_per_exact_solve": context["time_limit_s"],
+        "methods": {**_HEURISTICS, "ilp": _EXACT},
+        "scenarios": {k: s.to_dict() for k, s in context["scenarios"].items()},
+    }
+    with atomic_open(meta_path, "w") as fh:
+        json.dump(meta, fh, indent=2, sort_keys=True, default=str)
+    return [csv_path, tex_path, meta_path]
