@@ -1,0 +1,507 @@
+"""Floor plans from ROS ``map_server`` occupancy grids (PGM/PNG image + YAML metadata).
+
+Pipeline of :func:`load_ros_map`, each step a documented option:
+
+1. **Read** the YAML (``image``, ``resolution``, ``origin``, ``negate``, ``occupied_thresh``,
+   ``free_thresh``) and the image (binary/ASCII PGM parsed here, other formats through
+   scikit-image). Occupancy follows map_server: ``p = (255 - value) / 255`` (``value / 255``
+   with ``negate: 1``); a pixel is free when ``p < free_thresh``. Unknown (grey) and occupied
+   pixels are both not walkable.
+2. **Clean**: a morphological opening of the free mask with a disc of diameter
+   ``walker_width_m`` removes every free region narrower than the walker (the laser "spikes"
+   that leak through doors and windows, and slivers along walls); the largest 4-connected
+   free component is kept; obstacles smaller than ``min_obstacle_area_m2`` (single-pixel
+   clutter) are filled in.
+3. **Vectorise**: the boundary of the cleaned mask is traced at sub-pixel precision
+   (``skimage.measure.find_contours``), simplified with Douglas-Peucker at
+   ``simplify_tolerance_m`` and cut into straight walls; walls shorter than
+   ``min_wall_length_m`` are left out of ``FloorPlan.walls`` (``free`` keeps them).
+4. **Segment rooms**: cores are the parts of the free space farther than ``door_width_m / 2``
+   from any obstacle (doors and other narrow passages separate them); cores smaller than
+   ``min_room_area_m2`` are dropped; a marker-based watershed on the distance transform grows
+   the cores over the whole free space; rooms that end up smaller than ``min_room_area_m2``
+   are merged into their neighbours by re-running the watershed without them.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import shapely
+from shapely.geometry import MultiPolygon, Polygon
+
+from ..errors import InputError
+from .floorplan import FloorPlan, Room, boundary_segments
+
+__all__ = ["OccupancyGrid", "read_pgm", "read_ros_map", "clean_free_mask", "segment_rooms",
+           "mask_to_polygon", "load_ros_map"]
+
+log = logging.getLogger(__name__)
+
+
+class OccupancyGrid:
+    """A ROS map as arrays (no cleaning).
+
+    Attributes
+    ----------
+    free : np.ndarray of bool, shape (H, W)
+        Free pixels, row 0 at the *top* of the image (largest y).
+    occupied : np.ndarray of bool, shape (H, W)
+    resolution_m : float
+        Pixel size [m].
+    origin : tuple of float
+        ``(x, y, yaw)`` of the lower-left pixel corner [m, m, rad].
+    path : Path
+        The YAML file.
+    """
+
+    def __init__(self, free, occupied, resolution_m, origin, path):
+        self.free = free
+        self.occupied = occupied
+        self.resolution_m = float(resolution_m)
+        self.origin = tuple(float(v) for v in origin)
+        self.path = Path(path)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.free.shape
+
+    def pixel_to_world(self, rc: np.ndarray) -> np.ndarray:
+        """Map (row, col) pixel coordinates (centre of pixel = integer) to world x, y [m].
+
+        Parameters
+        ----------
+        rc : np.ndarray, shape (N, 2)
+
+        Returns
+        -------
+        np.ndarray, shape (N, 2)
+        """
+        rc = np.asarray(rc, dtype=float)
+        h = self.free.shape[0]
+        x = (rc[:, 1] + 0.5) * self.resolution_m
+        y = (h - rc[:, 0] - 0.5) * self.resolution_m
+        ox, oy, yaw = self.origin
+        c, s = math.cos(yaw), math.sin(yaw)
+        return np.column_stack([ox + c * x - s * y, oy + s * x + c * y])
+
+
+def read_pgm(path: str | Path) -> np.ndarray:
+    """Read a binary (P5) or ASCII (P2) PGM image.
+
+    Returns
+    -------
+    np.ndarray, shape (H, W)
+        ``uint8`` or ``uint16`` pixel values, row 0 at the top.
+
+    Raises
+    ------
+    InputError
+        Missing, truncated or malformed file, naming the file and what is wrong.
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise InputError(f"map image {str(path)!r} does not exist") from None
+    except OSError as exc:
+        raise InputError(f"map image {str(path)!r} cannot be read: {exc}") from None
+    where = f"map image {str(path)!r}"
+    magic = data[:2]
+    if magic not in (b"P5", b"P2"):
+        raise InputError(f"{where} must be a PGM file starting with P5 or P2, got {magic!r}")
+    # header: magic, width, height, maxval separated by whitespace; '#' comments to end of line
+    tokens, pos = [], 2
+    pattern = re.compile(rb"\s*(?:#[^\n]*\n\s*)*")
+    while len(tokens) < 3:
+        m = pattern.match(data, pos)
+        pos = m.end()
+        m2 = re.compile(rb"\d+").match(data, pos)
+        if m2 is None:
+            raise InputError(f"{where} has a malformed PGM header (expected width, height, "
+                             f"maxval), got {data[pos:pos + 20]!r}")
+        tokens.append(int(m2.group()))
+        pos = m2.end()
+    width, height, maxval = tokens
+    if width <= 0 or height <= 0 or not 0 < maxval < 65536:
+        raise InputError(f"{where} has a malformed PGM header: width={width}, height={height}, "
+                         f"maxval={maxval}")
+    if magic == b"P5":
+        pos += 1  # exactly one whitespace byte before the raster
+        dtype = np.dtype(np.uint8) if maxval < 256 else np.dtype(">u2")
+        need = width * height * dtype.itemsize
+        raster = data[pos:pos + need]
+        if len(raster) < need:
+            raise InputError(f"{where} is truncated: header says {width}x{height} pixels "
+                             f"({need} bytes), got {len(raster)} bytes")
+        img = np.frombuffer(raster, dtype=dtype).reshape(height, width)
+    else:
+        try:
+            vals = np.array(data[pos:].split(), dtype=np.int64)
+        except ValueError:
+            raise InputError(f"{where} has non-numeric ASCII pixel data") from None
+        if vals.size < width * height:
+            raise InputError(f"{where} is truncated: header says {width * height} pixels, "
+                             f"got {vals.size}")
+        img = vals[:width * height].reshape(height, width)
+    if img.max(initial=0) > maxval:
+        raise InputError(f"{where} has pixel values above maxval {maxval}")
+    scale = 255.0 / maxval
+    return np.asarray(np.round(img.astype(float) * scale), dtype=np.uint8) if maxval != 255 \
+        else np.asarray(img, dtype=np.uint8)
+
+
+def _read_image(path: Path) -> np.ndarray:
+    if path.suffix.lower() == ".pgm":
+        return read_pgm(path)
+    if not path.exists():
+        raise InputError(f"map image {str(path)!r} does not exist")
+    try:
+        from skimage import io
+
+        img = io.imread(path)
+    except Exception as exc:  # imageio raises many types for broken files
+        raise InputError(f"map image {str(path)!r} cannot be decoded: {exc}") from None
+    img = np.asarray(img)
+    if img.ndim == 3:  # map_server averages the colour channels (alpha ignored)
+        img = img[..., :3].mean(axis=2)
+    if img.dtype != np.uint8:
+        img = np.round(img.astype(float) * (255.0 / max(float(img.max()), 1.0)))
+    return img.astype(np.uint8)
+
+
+def read_ros_map(yaml_path: str | Path) -> OccupancyGrid:
+    """Read and threshold a map_server map (no cleaning).
+
+    Raises
+    ------
+    InputError
+        Missing or malformed YAML, missing key, bad value, missing or corrupt image.
+    """
+    import yaml
+
+    yaml_path = Path(yaml_path)
+    where = f"map YAML {str(yaml_path)!r}"
+    try:
+        meta = yaml.safe_load(yaml_path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{where} does not exist") from None
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        msg = str(exc).replace("\n", " ")
+        raise InputError(f"{where} cannot be parsed: {msg}") from None
+    if not isinstance(meta, dict):
+        raise InputError(f"{where} must be a mapping with image, resolution, origin, got "
+                         f"{type(meta).__name__}")
+    for key in ("image", "resolution", "origin"):
+        if key not in meta:
+            raise InputError(f"{where} is missing the required key {key!r}")
+    res = meta["resolution"]
+    if isinstance(res, bool) or not isinstance(res, (int, float)) or not math.isfinite(res) \
+            or res <= 0:
+        raise InputError(f"{where}: resolution must be a number > 0 [m/pixel], got {res!r}")
+    origin = meta["origin"]
+    if not (isinstance(origin, (list, tuple)) and len(origin) == 3
+            and all(isinstance(v, (int, float)) and math.isfinite(v) for v in origin)):
+        raise InputError(f"{where}: origin must be [x, y, yaw] numbers, got {origin!r}")
+    negate = meta.get("negate", 0)
+    if negate not in (0, 1, True, False):
+        raise InputError(f"{where}: negate must be 0 or 1, got {negate!r}")
+    thr = {}
+    for key, default in (("occupied_thresh", 0.65), ("free_thresh", 0.196)):
+        v = meta.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 <= v <= 1:
+            raise InputError(f"{where}: {key} must be a number in [0, 1], got {v!r}")
+        thr[key] = float(v)
+    if thr["free_thresh"] > thr["occupied_thresh"]:
+        raise InputError(f"{where}: free_thresh must be <= occupied_thresh, got "
+                         f"{thr['free_thresh']} > {thr['occupied_thresh']}")
+    image = meta["image"]
+    if not isinstance(image, str) or not image:
+        raise InputError(f"{where}: image must be a file name, got {image!r}")
+    img_path = Path(image)
+    if not img_path.is_absolute():
+        img_path = yaml_path.parent / img_path
+    if not img_path.exists():
+        raise InputError(f"{where} points to image {str(img_path)!r}, which does not exist")
+    img = _read_image(img_path).astype(float)
+    p = img / 255.0 if negate else (255.0 - img) / 255.0
+    free = p < thr["free_thresh"]
+    occupied = p > thr["occupied_thresh"]
+    return OccupancyGrid(free, occupied, float(res), origin, yaml_path)
+
+
+def _disk(radius_px: int) -> np.ndarray:
+    r = int(radius_px)
+    yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
+    return (xx ** 2 + yy ** 2) <= r * r + r  # a little fuller than r^2: rounder small discs
+
+
+def clean_free_mask(free: np.ndarray, resolution_m: float, *, walker_width_m: float = 0.6,
+                    min_obstacle_area_m2: float = 0.1) -> np.ndarray:
+    """Remove laser spikes and clutter from a free mask; keep the main free component.
+
+    Parameters
+    ----------
+    free : np.ndarray of bool, shape (H, W)
+    resolution_m : float
+        Pixel size [m].
+    walker_width_m : float, optional
+        Free regions narrower than this disc diameter are removed [m].
+    min_obstacle_area_m2 : float, optional
+        Obstacles (holes of the free space) smaller than this are filled [m^2].
+
+    Returns
+    -------
+    np.ndarray of bool, shape (H, W)
+        May be all False when nothing wide enough is free.
+    """
+    from scipy import ndimage
+
+    radius_px = max(int(round(walker_width_m / 2 / resolution_m)), 0)
+    mask = np.asarray(free, dtype=bool)
+    if radius_px > 0:
+        mask = ndimage.binary_opening(mask, structure=_disk(radius_px))
+    labels, n = ndimage.label(mask)
+    if n == 0:
+        return mask
+    sizes = np.bincount(labels.ravel())
+    sizes[0] = 0
+    mask = labels == int(np.argmax(sizes))
+    if min_obstacle_area_m2 > 0:
+        holes, nh = ndimage.label(~mask)
+        if nh:
+            hs = np.bincount(holes.ravel())
+            border = np.unique(np.concatenate([holes[0], holes[-1], holes[:, 0], holes[:, -1]]))
+            small = hs * resolution_m ** 2 < min_obstacle_area_m2
+            small[border] = False
+            small[0] = False
+            mask = mask | small[holes]
+    return mask
+
+
+def mask_to_polygon(mask: np.ndarray, grid: OccupancyGrid, *, simplify_tolerance_m: float = 0.1,
+                    keep_largest: bool = True) -> Polygon | MultiPolygon:
+    """Vectorise a boolean mask into a shapely polygon in world coordinates.
+
+    Contours are traced at the 0.5 level between pixel centres, simplified with
+    Douglas-Peucker (``simplify_tolerance_m``); the largest ring is the shell, every other ring a
+    hole. ``keep_largest`` keeps only the largest part when simplification splits the polygon.
+    """
+    from skimage import measure
+
+    padded = np.pad(np.asarray(mask, dtype=float), 1)
+    contours = measure.find_contours(padded, 0.5)
+    polys = []
+    for c in contours:
+        if len(c) < 4:
+            continue
+        xy = grid.pixel_to_world(c - 1.0)
+        poly = Polygon(xy)
+        if not poly.is_valid:
+            poly = shapely.make_valid(poly)
+        poly = poly.simplify(simplify_tolerance_m, preserve_topology=True) \
+            if simplify_tolerance_m > 0 else poly
+        if poly.area > 0:
+            polys.append(poly)
+    if not polys:
+        return Polygon()
+    polys.sort(key=lambda g: -g.area)
+    # rings alternate shell / hole by nesting depth; count containment to decide
+    result = Polygon()
+    reps = [p.representative_point() for p in polys]
+    for i, poly in enumerate(polys):
+        depth = sum(1 for j in range(i) if polys[j].contains(reps[i]))
+        result = result.union(poly) if depth % 2 == 0 else result.difference(poly)
+    result = shapely.make_valid(result)
+    if not isinstance(result, (Polygon, MultiPolygon)):
+        parts = [g for g in getattr(result, "geoms", []) if isinstance(g, (Polygon, MultiPolygon))]
+        result = shapely.union_all(parts) if parts else Polygon()
+    if keep_largest and isinstance(result, MultiPolygon):
+        result = max(result.geoms, key=lambda g: g.area)
+    return result
+
+
+def segment_rooms(mask: np.ndarray, resolution_m: float, *, door_width_m: float = 1.0,
+                  merge_ratio: float = 0.75, min_room_area_m2: float = 4.0) -> np.ndarray:
+    """Label the rooms of a free mask: watershed on the distance transform, then merging.
+
+    Parameters
+    ----------
+    mask : np.ndarray of bool, shape (H, W)
+        Cleaned free mask.
+    resolution_m : float
+        Pixel size [m].
+    door_width_m : float, optional
+        A passage narrower than this always separates two rooms [m].
+    merge_ratio : float, optional
+        Two neighbouring basins merge when the clearance at the widest point of their common
+        border (the saddle) is at least ``merge_ratio`` times the smaller of their peak
+        clearances and the passage is wider than ``door_width_m``: a corridor and its
+        junctions become one room, a room behind a door stays separate.
+    min_room_area_m2 : float, optional
+        Rooms smaller than this are merged into the neighbour with the widest passage [m^2].
+
+    Returns
+    -------
+    np.ndarray of int, shape (H, W)
+        0 outside the free space, rooms labelled 1..R in decreasing area.
+
+    Notes
+    -----
+    Markers are the regional maxima of the (slightly smoothed) distance transform with
+    dynamics above one pixel (``skimage.morphology.h_maxima``); each grows into a basin by a
+    marker watershed on the negated distance. Merging runs on the basin adjacency graph in
+    decreasing saddle order (a union-find over a merge tree), so the result does not depend on
+    label numbering.
+    """
+    from scipy import ndimage
+    from skimage.morphology import h_maxima
+    from skimage.segmentation import watershed
+
+    mask = np.asarray(mask, dtype=bool)
+    dist = ndimage.distance_transform_edt(mask) * resolution_m
+    smooth = ndimage.gaussian_filter(dist, 1.0) * mask
+    markers, n = ndimage.label(h_maxima(smooth, resolution_m))
+    if n == 0:
+        return np.zeros(mask.shape, dtype=int)
+    labels = watershed(-smooth, markers, mask=mask)
+    n = int(labels.max())
+    peak = np.zeros(n + 1)
+    np.maximum.at(peak, labels.ravel(), dist.ravel())
+    area = np.bincount(labels.ravel(), minlength=n + 1) * resolution_m ** 2
+    # saddle per adjacent pair: widest clearance along the common border
+    pairs, vals = [], []
+    for a, b, da, db in ((labels[:, :-1], labels[:, 1:], dist[:, :-1], dist[:, 1:]),
+                         (labels[:-1, :], labels[1:, :], dist[:-1, :], dist[1:, :])):
+        sel = (a != b) & (a > 0) & (b > 0)
+        lo, hi = np.minimum(a[sel], b[sel]), np.maximum(a[sel], b[sel])
+        pairs.append(lo * (n + 1) + hi)
+        vals.append(np.minimum(da[sel], db[sel]))
+    key = np.concatenate(pairs)
+    val = np.concatenate(vals)
+    parent = np.arange(n + 1)
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    if len(key):
+        uniq, inv = np.unique(key, return_inverse=True)
+        saddle = np.zeros(len(uniq))
+        np.maximum.at(saddle, inv, val)
+        edges = sorted(zip(-saddle, uniq // (n + 1), uniq % (n + 1)))
+        for neg_s, a, b in edges:
+            ra, rb = find(int(a)), find(int(b))
+            if ra == rb:
+                continue
+            s = -neg_s
+            if 2 * s >= door_width_m and s >= merge_ratio * min(peak[ra], peak[rb]):
+                parent[rb] = ra
+                peak[ra] = max(peak[ra], peak[rb])
+                area[ra] += area[rb]
+        # small rooms: merge into the neighbour with the widest passage
+        for neg_s, a, b in edges:
+            ra, rb = find(int(a)), find(int(b))
+            if ra != rb and min(area[ra], area[rb]) < min_room_area_m2:
+                parent[rb] = ra
+                peak[ra] = max(peak[ra], peak[rb])
+                area[ra] += area[rb]
+    roots = np.array([find(i) for i in range(n + 1)])
+    labels = roots[labels] * (labels > 0)
+    # relabel 1..R by decreasing area (ties by first pixel) for deterministic names
+    ids = np.unique(labels[labels > 0])
+    sizes = np.bincount(labels.ravel())
+    first = ndimage.minimum(np.arange(labels.size).reshape(labels.shape), labels, ids)
+    order = sorted(range(len(ids)), key=lambda i: (-sizes[ids[i]], first[i]))
+    lut = np.zeros(int(labels.max()) + 1, dtype=int)
+    for new, i in enumerate(order, start=1):
+        lut[ids[i]] = new
+    return lut[labels]
+
+
+def load_ros_map(yaml_path: str | Path, *, name: str | None = None, walker_width_m: float = 0.6,
+                 min_obstacle_area_m2: float = 0.1, simplify_tolerance_m: float = 0.1,
+                 min_wall_length_m: float = 0.3, door_width_m: float = 1.0,
+                 min_room_area_m2: float = 4.0) -> FloorPlan:
+    """Load a ROS ``map_server`` map as a cleaned, vectorised, room-segmented floor plan.
+
+    Parameters
+    ----------
+    yaml_path : str or Path
+        The map's YAML file (its ``image`` resolves against the YAML's folder).
+    name : str, optional
+        Plan name, default the YAML stem.
+    walker_width_m : float, optional
+        Diameter of the opening disc; narrower free regions are removed [m].
+    min_obstacle_area_m2 : float, optional
+        Smaller obstacles are filled in [m^2].
+    simplify_tolerance_m : float, optional
+        Douglas-Peucker tolerance for the boundary [m].
+    min_wall_length_m : float, optional
+        Shorter boundary pieces are left out of ``walls`` [m].
+    door_width_m : float, optional
+        Passages narrower than this separate rooms [m].
+    min_room_area_m2 : float, optional
+        Smallest room [m^2].
+
+    Returns
+    -------
+    FloorPlan
+        ``meta`` holds the cleaning statistics (pixels, areas, number of raw components).
+
+    Raises
+    ------
+    InputError
+        Bad YAML or image (see :func:`read_ros_map`), bad option, or no free region wider than
+        the walker.
+    """
+    for key, val, lo_open in (("walker_width_m", walker_width_m, False),
+                              ("min_obstacle_area_m2", min_obstacle_area_m2, False),
+                              ("simplify_tolerance_m", simplify_tolerance_m, False),
+                              ("min_wall_length_m", min_wall_length_m, False),
+                              ("door_width_m", door_width_m, True),
+                              ("min_room_area_m2", min_room_area_m2, False)):
+        if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val) \
+                or val < 0 or (lo_open and val == 0):
+            raise InputError(f"load_ros_map: {key} must be a finite number "
+                             f"{'> 0' if lo_open else '>= 0'}, got {val!r}")
+    grid = read_ros_map(yaml_path)
+    res = grid.resolution_m
+    raw_free_px = int(grid.free.sum())
+    mask = clean_free_mask(grid.free, res, walker_width_m=walker_width_m,
+                           min_obstacle_area_m2=min_obstacle_area_m2)
+    if not mask.any():
+        raise InputError(f"map {str(grid.path)!r} has no free region wider than the walker "
+                         f"(walker_width_m={walker_width_m}); raw free pixels: {raw_free_px}")
+    free = mask_to_polygon(mask, grid, simplify_tolerance_m=simplify_tolerance_m)
+    if free.is_empty:
+        raise InputError(f"map {str(grid.path)!r}: the cleaned free space vectorised to an "
+                         f"empty polygon")
+    walls = boundary_segments(free, min_length_m=min_wall_length_m)
+    labels = segment_rooms(mask, res, door_width_m=door_width_m,
+                           min_room_area_m2=min_room_area_m2)
+    rooms = []
+    for lab in range(1, int(labels.max()) + 1):
+        poly = mask_to_polygon(labels == lab, grid, simplify_tolerance_m=simplify_tolerance_m,
+                               keep_largest=False)
+        poly = poly.intersection(free)
+        if not isinstance(poly, (Polygon, MultiPolygon)):
+            parts = [g for g in getattr(poly, "geoms", []) if isinstance(g, (Polygon, MultiPolygon))]
+            poly = shapely.union_all(parts) if parts else Polygon()
+        if poly.area > 0:
+            rooms.append(Room(f"room_{len(rooms) + 1:02d}", poly))
+    meta = {"kind": "ros_map", "path": str(grid.path), "resolution_m": res,
+            "shape_px": list(grid.shape), "raw_free_px": raw_free_px,
+            "clean_free_px": int(mask.sum()),
+            "raw_free_area_m2": raw_free_px * res * res,
+            "clean_free_area_m2": float(mask.sum()) * res * res}
+    log.info("ROS map %s: %.1f m^2 free, %d walls, %d rooms", grid.path, free.area,
+             len(walls), len(rooms))
+    return FloorPlan(free=free, walls=walls, rooms=tuple(rooms),
+                     name=name or grid.path.stem, meta=meta)
