@@ -139,16 +139,20 @@ class RgbdConfig(_Section):
     enabled: bool = _f(True, "use wall measurements in the EKF", "scenario choice")
     near_m: float = _f(0.6, "near distance of the depth detection area [m]",
                        "Orbbec Astra datasheet: depth range 0.6-8 m", lo=0.0)
-    far_m: float = _f(4.0, "far distance of the depth detection area [m]",
-                      "chosen: Astra range limited to 4 m where depth noise stays low",
-                      lo=0.0, lo_open=True)
+    far_m: float = _f(8.0, "far distance of the depth detection area [m]",
+                      "Orbbec Astra datasheet: depth range 0.6-8 m (with 4 m and a 30 deg "
+                      "half-FOV a walker in the middle of a 4 m corridor would see neither "
+                      "side wall)", lo=0.0, lo_open=True)
     half_angle_deg: float = _f(30.0, "half horizontal field of view [deg]",
                                "Orbbec Astra datasheet: 60 deg horizontal FOV",
                                lo=0.0, lo_open=True, hi=89.0)
     mount_x_m: float = _f(0.0, "forward offset of the RGB-D camera from the rear-axle "
-                          "midpoint [m]", "chosen")
+                          "midpoint [m]", "chosen: measured from the reference point, as the "
+                          "seed's (x_r, y_r) are not given")
     sigma_rho_m: float = _f(0.02, "std of the measured wall distance [m]",
-                            "chosen: Astra depth noise ~1-2 cm at 2 m", lo=0.0, lo_open=True)
+                            "chosen: Astra per-pixel depth noise is ~1-2 cm at 2 m and grows "
+                            "with range; a line fit over hundreds of wall points brings the "
+                            "fitted distance to ~2 cm", lo=0.0, lo_open=True)
     sigma_angle_deg: float = _f(2.0, "std of the measured wall angle [deg]",
                                 "chosen: line fit on the depth profile", lo=0.0, lo_open=True)
     min_wall_length_m: float = _f(0.5, "shortest visible wall length that yields a "
