@@ -291,10 +291,11 @@ def kernel_arrays(problem: CoverageProblem):
 # ----------------------------------------------------------------- HiGHS plumbing
 
 @contextlib.contextmanager
-def quiet_stdout():
-    """Send C-level stdout to stderr for the duration (HiGHS prints a banner on fd 1).
+def quiet_stdout(*, discard: bool = False):
+    """Send C-level stdout to stderr (or, with ``discard``, nowhere) for the duration.
 
-    The CLI promises exactly one JSON object on stdout, so the banner must never reach it.
+    HiGHS prints a banner on fd 1 and the CLI promises exactly one JSON object on stdout,
+    so nothing from the C library may reach it.
     """
     try:
         fd = sys.stdout.fileno()
@@ -304,7 +305,7 @@ def quiet_stdout():
     with contextlib.suppress(Exception):
         sys.stdout.flush()
     try:
-        target = sys.stderr.fileno()
+        target = None if discard else sys.stderr.fileno()
     except (AttributeError, OSError, ValueError):
         target = None
     saved = os.dup(fd)
@@ -331,7 +332,7 @@ def new_highs():
         from ..errors import SolverUnavailableError
         raise SolverUnavailableError("highspy is not installed: pip install highspy") from exc
     if not _BANNER_DONE:
-        with quiet_stdout():
+        with quiet_stdout(discard=True):
             h = highspy.Highs()
         _BANNER_DONE = True
     else:

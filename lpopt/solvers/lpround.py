@@ -19,7 +19,7 @@ __all__ = ["lp_round", "LPROUND_OPTIONS", "threshold_for"]
 logger = logging.getLogger(__name__)
 
 #: Options :func:`lp_round` accepts in ``options``.
-LPROUND_OPTIONS = {"rounds": "number of randomised roundings (default 64)"}
+LPROUND_OPTIONS = {"rounds": "number of randomised roundings (default 96)"}
 
 _TOL = 1e-9
 
@@ -46,12 +46,13 @@ def lp_round(problem: CoverageProblem, *, time_limit=None, seed=None,
 
     Candidates: (1) threshold rounding at :func:`threshold_for` (feasible by construction);
     (2) the columns at 1 in the LP completed by greedy; (3) ``rounds`` randomised
-    roundings (take column j with probability x_j, seeded) completed by greedy. Each is
+    roundings (take column j with probability x_j, or s x_j with s ~ U(0.2, 1) every other
+    round; seeded) completed by greedy. Each is
     pruned by reverse delete (most expensive, then lowest LP value, first). The LP value is
     the reported lower bound; the answer is OPTIMAL when it meets that bound.
     """
     opts = check_options("lp-round", options, LPROUND_OPTIONS)
-    rounds = opts.get("rounds", 64)
+    rounds = opts.get("rounds", 96)
     if isinstance(rounds, bool) or not isinstance(rounds, (int, np.integer)) or rounds < 0:
         raise InputError(f"options['rounds']: must be an integer >= 0, got {rounds!r}")
     rng = np.random.default_rng(seed)
@@ -109,7 +110,10 @@ def lp_round(problem: CoverageProblem, *, time_limit=None, seed=None,
             break
         if time_limit is not None and time.perf_counter() - t0 > time_limit:
             break
-        offer(finish(rng.random(problem.n_cols) < x), "random")
+        # Every other round scales x down: on very fractional LPs (unit costs) sparser
+        # roundings leave more to the cost-aware greedy repair and prune better.
+        scale = 1.0 if n_done % 2 == 0 else rng.uniform(0.2, 1.0)
+        offer(finish(rng.random(problem.n_cols) < scale * x), "random")
         n_done += 1
     info = {"lp_value": lp_value, "threshold": threshold, "rounds_done": n_done,
             "best_source": best_source}

@@ -1,0 +1,95 @@
+"""``lpopt solve``: solve an OR-Library file or a coverage ``.npz`` with any method."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import click
+
+from .. import _io
+from ..errors import InputError
+from . import emit_json, main
+
+__all__ = ["solve_command", "load_any_problem"]
+
+logger = logging.getLogger(__name__)
+
+
+def load_any_problem(path: str | Path):
+    """A :class:`~lpopt.problem.CoverageProblem` from ``.npz`` (lpopt) or ``scp*/rail*`` text."""
+    from ..orlib import read_orlib
+    from ..problem import load_problem
+
+    path = Path(path)
+    if path.suffix.lower() == ".npz":
+        return load_problem(path).problem
+    name = path.name.lower()
+    if name.startswith(("scp", "rail")):
+        return read_orlib(path)
+    raise InputError(f"{path}: PROBLEM must be an lpopt coverage .npz or an OR-Library "
+                     f"scp*.txt / rail*.txt file")
+
+
+@main.command("solve")
+@click.argument("problem_path", metavar="PROBLEM", type=click.Path(dir_okay=False))
+@click.option("--cover", "cover", type=int, default=None,
+              help="Cover factor n: every row needs min(n, |row|) columns.")
+@click.option("--method", "method", default="greedy", show_default=True,
+              help="Solver: greedy, greedy-prune, ilp, highs, lp-round.")
+@click.option("--time-limit", "time_limit", type=float, default=None,
+              help="Seconds for the exact and LP solvers.")
+@click.option("--unit-costs", is_flag=True, help="Set every column cost to 1.")
+@click.option("--seed", type=int, default=None, help="Seed for deterministic results.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+def solve_command(problem_path, cover, method, time_limit, unit_costs, seed, as_json):
+    """Solve the set-multicover PROBLEM (OR-Library scp*/rail* file or lpopt .npz).
+
+    Exit code 0 when a placement is returned (OPTIMAL, FEASIBLE, LIMIT_REACHED with a
+    placement), 1 otherwise (INFEASIBLE, ERROR, a limit with no placement), 2 on bad input.
+    """
+    from ..solvers import METHODS, solve
+
+    if as_json:
+        _io.set_quiet(True)
+    if method not in METHODS:
+        raise InputError(f"--method: must be one of {', '.join(METHODS)}; got {method!r}")
+    problem = load_any_problem(problem_path)
+    if unit_costs:
+        problem = problem.unit_costs()
+    n_capped = 0
+    if cover is not None:
+        if cover < 1:
+            raise InputError(f"--cover: must be an integer >= 1, got {cover}")
+        problem, n_capped = problem.with_cover(cover)
+        if n_capped:
+            logger.warning("%d rows have fewer than %d columns: their need was capped",
+                           n_capped, cover)
+    result = solve(problem, method, time_limit=time_limit, seed=seed)
+    payload = {
+        "method": result.method,
+        "status": result.status.value,
+        "objective": result.objective,
+        "lower_bound": result.lower_bound,
+        "gap": result.gap,
+        "n_selected": result.n_selected,
+        "selected": None if result.selected is None else result.selected.tolist(),
+        "runtime_s": result.runtime_s,
+        "n_rows": problem.n_rows,
+        "n_cols": problem.n_cols,
+    }
+    if as_json:
+        emit_json(payload)
+    else:
+        lb = "-" if result.lower_bound is None else f"{result.lower_bound:g}"
+        gap = "-" if result.gap is None else f"{100 * result.gap:.2f}%"
+        obj = "-" if result.objective is None else f"{result.objective:g}"
+        click.echo(f"{problem.name or Path(problem_path).name}: {problem.n_rows} rows x "
+                   f"{problem.n_cols} columns, method {result.method}")
+        click.echo(f"status {result.status.value}  objective {obj}  lower bound {lb}  "
+                   f"gap {gap}  selected {result.n_selected if result.selected is not None else '-'}"
+                   f"  time {result.runtime_s:.3f} s")
+        if result.message:
+            click.echo(result.message)
+    if result.selected is None:
+        click.get_current_context().exit(1)
