@@ -16,11 +16,11 @@ Pipeline of :func:`load_ros_map`, each step a documented option:
    (``skimage.measure.find_contours``), simplified with Douglas-Peucker at
    ``simplify_tolerance_m`` and cut into straight walls; walls shorter than
    ``min_wall_length_m`` are left out of ``FloorPlan.walls`` (``free`` keeps them).
-4. **Segment rooms**: cores are the parts of the free space farther than ``door_width_m / 2``
-   from any obstacle (doors and other narrow passages separate them); cores smaller than
-   ``min_room_area_m2`` are dropped; a marker-based watershed on the distance transform grows
-   the cores over the whole free space; rooms that end up smaller than ``min_room_area_m2``
-   are merged into their neighbours by re-running the watershed without them.
+4. **Segment rooms**: every regional maximum of the distance transform seeds a marker
+   watershed; neighbouring basins merge when the passage between them is wider than
+   ``door_width_m`` and nearly as wide as the narrower basin (``merge_ratio``), so corridors
+   and open areas stay whole while rooms behind doors stay separate; rooms smaller than
+   ``min_room_area_m2`` join the neighbour with the widest passage (:func:`segment_rooms`).
 """
 
 from __future__ import annotations
@@ -428,7 +428,7 @@ def segment_rooms(mask: np.ndarray, resolution_m: float, *, door_width_m: float 
 def load_ros_map(yaml_path: str | Path, *, name: str | None = None, walker_width_m: float = 0.6,
                  min_obstacle_area_m2: float = 0.1, simplify_tolerance_m: float = 0.1,
                  min_wall_length_m: float = 0.3, door_width_m: float = 1.0,
-                 min_room_area_m2: float = 4.0) -> FloorPlan:
+                 merge_ratio: float = 0.75, min_room_area_m2: float = 4.0) -> FloorPlan:
     """Load a ROS ``map_server`` map as a cleaned, vectorised, room-segmented floor plan.
 
     Parameters
@@ -447,6 +447,8 @@ def load_ros_map(yaml_path: str | Path, *, name: str | None = None, walker_width
         Shorter boundary pieces are left out of ``walls`` [m].
     door_width_m : float, optional
         Passages narrower than this separate rooms [m].
+    merge_ratio : float, optional
+        Basin merging threshold of :func:`segment_rooms`.
     min_room_area_m2 : float, optional
         Smallest room [m^2].
 
@@ -466,6 +468,7 @@ def load_ros_map(yaml_path: str | Path, *, name: str | None = None, walker_width
                               ("simplify_tolerance_m", simplify_tolerance_m, False),
                               ("min_wall_length_m", min_wall_length_m, False),
                               ("door_width_m", door_width_m, True),
+                              ("merge_ratio", merge_ratio, True),
                               ("min_room_area_m2", min_room_area_m2, False)):
         if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val) \
                 or val < 0 or (lo_open and val == 0):
@@ -484,7 +487,7 @@ def load_ros_map(yaml_path: str | Path, *, name: str | None = None, walker_width
         raise InputError(f"map {str(grid.path)!r}: the cleaned free space vectorised to an "
                          f"empty polygon")
     walls = boundary_segments(free, min_length_m=min_wall_length_m)
-    labels = segment_rooms(mask, res, door_width_m=door_width_m,
+    labels = segment_rooms(mask, res, door_width_m=door_width_m, merge_ratio=merge_ratio,
                            min_room_area_m2=min_room_area_m2)
     rooms = []
     for lab in range(1, int(labels.max()) + 1):

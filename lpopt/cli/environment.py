@@ -1,0 +1,58 @@
+"""``lpopt scenarios`` and ``lpopt plot``: list built-in scenarios, draw an environment."""
+
+from __future__ import annotations
+
+import time
+
+import click
+
+from . import emit_json, main
+
+__all__ = ["scenarios_cmd", "plot_cmd"]
+
+
+@main.command("scenarios")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+def scenarios_cmd(as_json: bool) -> None:
+    """List the built-in scenarios (name, description, TOML path)."""
+    from .._io import set_quiet
+    from ..scenario import list_scenarios
+
+    items = list_scenarios()
+    if as_json:
+        set_quiet(True)
+        emit_json({"scenarios": items})
+        return
+    width = max((len(s["name"]) for s in items), default=4)
+    for s in items:
+        click.echo(f"{s['name']:<{width}}  {s['description']}\n{'':<{width}}  {s['path']}")
+
+
+@main.command("plot")
+@click.argument("scenario")
+@click.option("--out", "out", required=True, type=click.Path(dir_okay=False),
+              help="Output image (PNG; format from the suffix).")
+@click.option("--trajectories", "n_traj", type=click.IntRange(min=0), default=50,
+              show_default=True, help="How many trajectories to draw.")
+@click.option("--dpi", type=click.IntRange(min=10, max=1200), default=150, show_default=True)
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+def plot_cmd(scenario: str, out: str, n_traj: int, dpi: int, as_json: bool) -> None:
+    """Draw SCENARIO (built-in name or TOML path): map, walls, rooms, candidates, trajectories."""
+    from .._io import set_quiet
+    from ..plotting import plot_environment, save_figure
+    from ..scenario import build_environment, load_scenario
+
+    if as_json:
+        set_quiet(True)
+    t0 = time.perf_counter()
+    env = build_environment(load_scenario(scenario))
+    build_s = time.perf_counter() - t0
+    save_figure(plot_environment(env, n_trajectories=n_traj), out, dpi=dpi)
+    summary = {**env.summary(), "out": str(out), "build_runtime_s": round(build_s, 3)}
+    if as_json:
+        emit_json(summary)
+    else:
+        click.echo(f"wrote {out}: {summary['free_area_m2']:.1f} m^2 free, {summary['n_rooms']} "
+                   f"rooms, {summary['n_walls']} walls, {summary['n_candidates']} candidates, "
+                   f"{summary['n_trajectories']} trajectories (mean {summary['mean_steps']:.0f} "
+                   f"steps), built in {build_s:.1f} s")

@@ -1,0 +1,130 @@
+"""Figures of environments and placements (matplotlib, Agg backend, axes in metres).
+
+Other helpers may add functions here; every figure writer goes through :func:`save_figure`
+(atomic: a failed write leaves no partial PNG).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["plot_environment", "save_figure", "draw_plan"]
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _polys(geom):
+    return list(getattr(geom, "geoms", [geom]))
+
+
+def draw_plan(ax, plan, *, rooms: bool = True, room_labels: bool = True) -> None:
+    """Draw free space (white), obstacles (grey), rooms (pastel fills, labels) and walls."""
+    from matplotlib.patches import PathPatch
+    from matplotlib.path import Path as MplPath
+
+    x0, y0, x1, y1 = plan.bounds
+    ax.set_facecolor("0.8")
+    for poly in _polys(plan.free):
+        verts, codes = [], []
+        for ring in [poly.exterior, *poly.interiors]:
+            xy = np.asarray(ring.coords)
+            verts.extend(xy)
+            codes.extend([MplPath.MOVETO] + [MplPath.LINETO] * (len(xy) - 2) + [MplPath.CLOSEPOLY])
+        ax.add_patch(PathPatch(MplPath(verts, codes), facecolor="white", edgecolor="none",
+                               zorder=0))
+    if rooms and plan.rooms:
+        cmap = _pyplot().get_cmap("tab20")
+        for i, room in enumerate(plan.rooms):
+            for poly in _polys(room.polygon):
+                xy = np.asarray(poly.exterior.coords)
+                ax.fill(xy[:, 0], xy[:, 1], color=cmap(i % 20), alpha=0.35, lw=0, zorder=1,
+                        label="rooms" if i == 0 and poly is _polys(room.polygon)[0] else None)
+            if room_labels:
+                p = room.polygon.representative_point()
+                ax.text(p.x, p.y, room.name, fontsize=5, ha="center", va="center", zorder=5,
+                        color="0.2")
+    if len(plan.walls):
+        from matplotlib.collections import LineCollection
+
+        ax.add_collection(LineCollection(plan.walls, colors="k", linewidths=0.8, zorder=3,
+                                         label=f"walls ({len(plan.walls)})"))
+    pad = 0.02 * max(x1 - x0, y1 - y0)
+    ax.set_xlim(x0 - pad, x1 + pad)
+    ax.set_ylim(y0 - pad, y1 + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+
+
+def plot_environment(env, *, n_trajectories: int | None = 50, title: str | None = None,
+                     ax=None):
+    """Map, walls, rooms, candidates and (up to ``n_trajectories``) trajectories.
+
+    Parameters
+    ----------
+    env : lpopt.scenario.Environment
+    n_trajectories : int or None
+        How many trajectories to draw (evenly picked from all); None draws all, 0 none.
+    title : str, optional
+        Default: scenario name with the headline counts.
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    plt = _pyplot()
+    plan = env.plan
+    if ax is None:
+        x0, y0, x1, y1 = plan.bounds
+        aspect = (y1 - y0) / max(x1 - x0, 1e-9)
+        width = 12.0
+        height = float(np.clip(width * aspect, 3.0, 14.0)) + 1.0
+        fig, ax = plt.subplots(figsize=(width, height))
+    else:
+        fig = ax.figure
+    draw_plan(ax, plan)
+    trajs = env.trajectories
+    if n_trajectories is not None and len(trajs) > n_trajectories:
+        pick = np.unique(np.linspace(0, len(trajs) - 1, n_trajectories).round().astype(int)) \
+            if n_trajectories > 0 else np.zeros(0, dtype=int)
+        trajs = [trajs[i] for i in pick]
+    for i, t in enumerate(trajs):
+        ax.plot(t.xy[:, 0], t.xy[:, 1], "-", color="tab:blue", lw=0.6, alpha=0.6, zorder=4,
+                label=f"trajectories ({len(trajs)} of {len(env.trajectories)})" if i == 0 else None)
+        ax.plot(t.xy[0, 0], t.xy[0, 1], ".", color="tab:green", ms=3, zorder=4)
+    c = env.candidates
+    if len(c):
+        ax.plot(c[:, 0], c[:, 1], "+", color="tab:red", ms=3, mew=0.6, zorder=6,
+                label=f"candidates ({len(c)})")
+    ax.legend(loc="upper right", fontsize=7, framealpha=0.9)
+    if title is None:
+        title = (f"{env.scenario.name}: {plan.free_area_m2:.0f} m² free, {plan.n_rooms} rooms, "
+                 f"{len(plan.walls)} walls, {len(env.candidates)} candidates, "
+                 f"{len(env.trajectories)} trajectories")
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def save_figure(fig, path: str | os.PathLike, *, dpi: int = 150) -> Path:
+    """Save ``fig`` atomically (format from the suffix) and close it."""
+    from ._io import atomic_path
+
+    path = Path(path)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png")
+    finally:
+        _pyplot().close(fig)
+    return path

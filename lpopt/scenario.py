@@ -1,0 +1,386 @@
+"""Scenarios: one TOML file fixes the building, the paths, the sensors and the bound.
+
+A scenario is a built-in name (``lpopt scenarios`` lists them; the TOML files live in
+``lpopt/scenarios/``) or a path to a TOML file. Top-level keys: ``name`` and ``description``;
+sections ``[floorplan]``, ``[trajectories]`` (:class:`FloorplanConfig`,
+:class:`TrajectoriesConfig`, defined here) and ``[robot]``, ``[noise]``, ``[camera]``,
+``[rgbd]``, ``[placement]`` (:mod:`lpopt.config`). A key left out takes its documented
+default; an unknown section or key, or a bad value, is an :class:`~lpopt.errors.InputError`
+naming it. Relative paths resolve against the TOML file's folder (built-ins: also against
+``lpopt/data``). Lengths are metres, angles degrees.
+
+:func:`build_environment` turns a scenario into arrays (plan, candidates, trajectories); it is
+deterministic and cached in-process by :meth:`Scenario.to_dict`.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .config import (CameraConfig, NoiseConfig, PlacementConfig, RgbdConfig, RobotConfig,
+                     _f, _Section, section_from_mapping)
+from .errors import InputError
+
+__all__ = ["FloorplanConfig", "TrajectoriesConfig", "Scenario", "Environment", "load_scenario",
+           "list_scenarios", "build_environment", "load_floorplan", "make_trajectories"]
+
+
+@dataclass(frozen=True)
+class FloorplanConfig(_Section):
+    """``[floorplan]``: which building and how a ROS map is cleaned."""
+
+    SECTION = "floorplan"
+    kind: str = _f("corridor", "corridor, geojson or ros_map", "scenario choice",
+                   choices=("corridor", "geojson", "ros_map"))
+    width_m: float = _f(4.0, "corridor width [m]", "seed Sec. IV (4 m x 70 m)", lo=0.0,
+                        lo_open=True)
+    length_m: float = _f(70.0, "corridor length [m]", "seed Sec. IV", lo=0.0, lo_open=True)
+    path: str = _f("", "GeoJSON file or ROS map YAML (relative to the TOML file)",
+                   "scenario choice")
+    walker_width_m: float = _f(0.6, "ROS map: free regions narrower than this are removed [m]",
+                               "Trionic Walker 12er: 62 cm wide", lo=0.0)
+    min_obstacle_area_m2: float = _f(0.1, "ROS map: smaller obstacles (clutter) are filled "
+                                     "[m^2]", "chosen: single-pixel laser clutter", lo=0.0)
+    simplify_tolerance_m: float = _f(0.1, "ROS map: Douglas-Peucker tolerance of the boundary "
+                                     "[m]", "chosen: one pixel of the 0.1 m Willow map", lo=0.0)
+    min_wall_length_m: float = _f(0.3, "shortest boundary piece kept as a wall [m]",
+                                  "chosen: shorter pieces are clutter, not walls", lo=0.0)
+    door_width_m: float = _f(1.0, "ROS map: passages narrower than this separate rooms [m]",
+                             "chosen: doors are 0.8-1.0 m", lo=0.0, lo_open=True)
+    merge_ratio: float = _f(0.75, "ROS map: basins merge when saddle >= ratio x smaller peak "
+                            "clearance", "chosen by looking at the Willow segmentation",
+                            lo=0.0, lo_open=True, hi=1.0)
+    min_room_area_m2: float = _f(4.0, "ROS map: smallest room [m^2]", "chosen: a 2 m x 2 m "
+                                 "office", lo=0.0)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not isinstance(self.path, str):
+            raise InputError(f"[floorplan] path must be a string, got {self.path!r}")
+        if self.kind in ("geojson", "ros_map") and not self.path:
+            raise InputError(f"[floorplan] path is required when kind = {self.kind!r}")
+
+
+@dataclass(frozen=True)
+class TrajectoriesConfig(_Section):
+    """``[trajectories]``: the walker's paths (speed and sampling period come from [robot])."""
+
+    SECTION = "trajectories"
+    kind: str = _f("straight", "straight (corridor), rooms (random room-to-room) or csv",
+                   "scenario choice", choices=("straight", "rooms", "csv"))
+    count: int = _f(100, "number of trajectories (straight: even)", "seed Sec. IV: 100 in the "
+                    "corridor, 1000 in the building", lo=0)
+    seed: int = _f(0, "seed of the room pairs and start/end points", "scenario choice", lo=0)
+    path: str = _f("", "CSV file (kind = csv), relative to the TOML file", "scenario choice")
+    clearance_m: float = _f(0.3, "smallest distance of every sample from every wall [m]",
+                            "half the walker width", lo=0.0)
+    max_turn_rate_deg_s: float = _f(60.0, "bound on |omega| [deg/s]",
+                                    "chosen: 1.05 rad/s, a 0.57 m turning radius at 0.6 m/s",
+                                    lo=0.0, lo_open=True)
+    grid_resolution_m: float = _f(0.2, "rooms: planning-grid cell [m]", "chosen: speed vs "
+                                  "detail", lo=0.0, lo_open=True)
+    smoothing_m: float = _f(0.4, "rooms: Gaussian smoothing length of the grid path [m]",
+                            "chosen", lo=0.0)
+    starts_per_room: int = _f(8, "rooms: start points drawn per room", "chosen", lo=1)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not isinstance(self.path, str):
+            raise InputError(f"[trajectories] path must be a string, got {self.path!r}")
+        if self.kind == "csv" and not self.path:
+            raise InputError("[trajectories] path is required when kind = 'csv'")
+        if self.kind == "straight" and (self.count < 2 or self.count % 2):
+            raise InputError(f"[trajectories] count must be even and >= 2 for kind = "
+                             f"'straight', got {self.count}")
+
+    @property
+    def max_turn_rate_radps(self) -> float:
+        return math.radians(self.max_turn_rate_deg_s)
+
+
+_SECTION_TYPES: dict[str, type] = {
+    "floorplan": FloorplanConfig, "trajectories": TrajectoriesConfig, "robot": RobotConfig,
+    "noise": NoiseConfig, "camera": CameraConfig, "rgbd": RgbdConfig, "placement": PlacementConfig,
+}
+_TOP_KEYS = ("name", "description")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A fully resolved scenario (every parameter explicit, every path absolute).
+
+    Attributes
+    ----------
+    name, description : str
+    source : str
+        Built-in name or the TOML path it was loaded from.
+    floorplan, trajectories, robot, noise, camera, rgbd, placement
+        Section dataclasses; ``floorplan.path`` and ``trajectories.path`` are absolute.
+    """
+
+    name: str
+    source: str
+    floorplan: FloorplanConfig = field(default_factory=FloorplanConfig)
+    trajectories: TrajectoriesConfig = field(default_factory=TrajectoriesConfig)
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    rgbd: RgbdConfig = field(default_factory=RgbdConfig)
+    placement: PlacementConfig = field(default_factory=PlacementConfig)
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        for sec, cls in _SECTION_TYPES.items():
+            if not isinstance(getattr(self, sec), cls):
+                raise InputError(f"scenario section {sec!r} must be a {cls.__name__}, got "
+                                 f"{type(getattr(self, sec)).__name__}")
+
+    def to_dict(self) -> dict:
+        """Plain JSON-able dict of every resolved parameter (provenance and cache key)."""
+        out: dict[str, Any] = {"name": self.name, "description": self.description,
+                               "source": self.source}
+        for sec in _SECTION_TYPES:
+            out[sec] = dataclasses.asdict(getattr(self, sec))
+        return out
+
+    def replace(self, **overrides) -> "Scenario":
+        """A copy with sections replaced.
+
+        Each keyword is a section name with either a section dataclass or a mapping of keys
+        to change in the current section, e.g. ``s.replace(rgbd={"enabled": False})``; or
+        ``name`` / ``description`` strings.
+        """
+        changes: dict[str, Any] = {}
+        for key, value in overrides.items():
+            if key in ("name", "description"):
+                changes[key] = str(value)
+            elif key in _SECTION_TYPES:
+                cls = _SECTION_TYPES[key]
+                if isinstance(value, cls):
+                    changes[key] = value
+                elif isinstance(value, Mapping):
+                    merged = {**dataclasses.asdict(getattr(self, key)), **dict(value)}
+                    changes[key] = section_from_mapping(cls, merged)
+                else:
+                    raise InputError(f"Scenario.replace: {key} must be a {cls.__name__} or a "
+                                     f"mapping, got {type(value).__name__}")
+            else:
+                raise InputError(f"Scenario.replace: unknown section {key!r}; allowed: "
+                                 f"{sorted(_SECTION_TYPES) + list(_TOP_KEYS)}")
+        return dataclasses.replace(self, **changes)
+
+
+def _builtin_dir() -> Path:
+    # next to this module: works for editable installs, where importlib.resources may not
+    return Path(__file__).resolve().parent / "scenarios"
+
+
+def _data_dir() -> Path:
+    return Path(__file__).resolve().parent / "data"
+
+
+def list_scenarios() -> list[dict]:
+    """Built-in scenarios: ``[{"name", "description", "path"}]`` sorted by name."""
+    out = []
+    for p in sorted(_builtin_dir().glob("*.toml")):
+        try:
+            data = tomllib.loads(p.read_text(encoding="utf-8"))
+        except tomllib.TOMLDecodeError:
+            data = {}
+        out.append({"name": p.stem, "description": str(data.get("description", "")),
+                    "path": str(p)})
+    return out
+
+
+def _resolve(path: str, base: Path, builtin: bool) -> str:
+    if not path:
+        return ""
+    p = Path(path).expanduser()
+    if not p.is_absolute():
+        cand = base / p
+        if builtin and not cand.exists():
+            cand = _data_dir() / p
+        p = cand
+    return str(p.resolve())
+
+
+def load_scenario(name_or_path: str | Path | Scenario) -> Scenario:
+    """Load a built-in scenario by name or a scenario TOML file.
+
+    Parameters
+    ----------
+    name_or_path : str, Path or Scenario
+        A name from :func:`list_scenarios`, a path to a ``.toml`` file, or a Scenario
+        (returned unchanged).
+
+    Raises
+    ------
+    InputError
+        Unknown name, missing file, malformed TOML, unknown section or key, bad value.
+    """
+    if isinstance(name_or_path, Scenario):
+        return name_or_path
+    text = str(name_or_path)
+    builtin = _builtin_dir() / f"{text}.toml"
+    if "/" not in text and "\\" not in text and not text.endswith(".toml") and builtin.exists():
+        path, is_builtin, source = builtin, True, text
+    else:
+        path = Path(text).expanduser()
+        if not path.exists():
+            names = [s["name"] for s in list_scenarios()]
+            raise InputError(f"scenario {text!r} is neither a built-in ({', '.join(names)}) nor "
+                             f"an existing TOML file")
+        is_builtin, source = False, str(path.resolve())
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"scenario file {str(path)!r} cannot be read: {exc}") from None
+    return scenario_from_mapping(data, source=source, base_dir=path.parent, builtin=is_builtin,
+                                 default_name=path.stem)
+
+
+def scenario_from_mapping(data: Mapping[str, Any], *, source: str, base_dir: Path,
+                          builtin: bool = False, default_name: str = "scenario") -> Scenario:
+    """Build a Scenario from a parsed TOML mapping (see :func:`load_scenario`)."""
+    data = copy.deepcopy(dict(data))
+    where = f"scenario {source!r}"
+    for key, value in data.items():
+        if key in _SECTION_TYPES:
+            if not isinstance(value, Mapping):
+                raise InputError(f"{where}: [{key}] must be a table, got {value!r}")
+        elif key in _TOP_KEYS:
+            if not isinstance(value, str):
+                raise InputError(f"{where}: {key} must be a string, got {value!r}")
+        else:
+            raise InputError(f"{where}: unknown key or section {key!r}; allowed: "
+                             f"{list(_TOP_KEYS) + list(_SECTION_TYPES)}")
+    sections = {}
+    for sec, cls in _SECTION_TYPES.items():
+        table = dict(data.get(sec, {}))
+        if sec in ("floorplan", "trajectories") and isinstance(table.get("path"), str):
+            table["path"] = _resolve(table["path"], base_dir, builtin)
+        try:
+            sections[sec] = section_from_mapping(cls, table)
+        except InputError as exc:
+            raise InputError(f"{where}: {exc}") from None
+        except TypeError as exc:  # wrong types that the dataclass itself rejects
+            raise InputError(f"{where}: [{sec}] {exc}") from None
+    return Scenario(name=data.get("name", default_name), source=source,
+                    description=data.get("description", ""), **sections)
+
+
+@dataclass(frozen=True, eq=False)
+class Environment:
+    """Arrays of one scenario: the building, the candidate locations and the paths.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    plan : FloorPlan
+    candidates : np.ndarray, shape (C, 2)
+        Candidate landmark locations [m] (read-only).
+    trajectories : tuple of Trajectory
+    """
+
+    scenario: Scenario
+    plan: Any
+    candidates: np.ndarray
+    trajectories: tuple
+
+    @property
+    def n_candidates(self) -> int:
+        return int(len(self.candidates))
+
+    def summary(self) -> dict:
+        """Headline figures (JSON-able)."""
+        steps = np.array([t.n_steps for t in self.trajectories]) if self.trajectories \
+            else np.zeros(0)
+        return {**self.plan.summary(), "scenario": self.scenario.name,
+                "n_candidates": self.n_candidates, "n_trajectories": len(self.trajectories),
+                "mean_steps": float(steps.mean()) if len(steps) else 0.0}
+
+
+def load_floorplan(cfg: FloorplanConfig):
+    """The FloorPlan described by a ``[floorplan]`` section."""
+    from .geometry import corridor, load_geojson, load_ros_map
+
+    if cfg.kind == "corridor":
+        return corridor(cfg.width_m, cfg.length_m)
+    if cfg.kind == "geojson":
+        return load_geojson(cfg.path, min_wall_length_m=cfg.min_wall_length_m)
+    return load_ros_map(cfg.path, walker_width_m=cfg.walker_width_m,
+                        min_obstacle_area_m2=cfg.min_obstacle_area_m2,
+                        simplify_tolerance_m=cfg.simplify_tolerance_m,
+                        min_wall_length_m=cfg.min_wall_length_m, door_width_m=cfg.door_width_m,
+                        merge_ratio=cfg.merge_ratio, min_room_area_m2=cfg.min_room_area_m2)
+
+
+def make_trajectories(plan, cfg: TrajectoriesConfig, robot: RobotConfig) -> tuple:
+    """The trajectories described by a ``[trajectories]`` section on ``plan``."""
+    from .geometry import load_trajectories_csv, room_trajectories, straight_trajectories
+
+    if cfg.kind == "straight":
+        return straight_trajectories(plan, count=cfg.count, speed_mps=robot.speed_mps,
+                                     ts_s=robot.ts_s, margin_m=cfg.clearance_m)
+    if cfg.kind == "rooms":
+        return room_trajectories(plan, count=cfg.count, seed=cfg.seed, speed_mps=robot.speed_mps,
+                                 ts_s=robot.ts_s, clearance_m=cfg.clearance_m,
+                                 max_turn_rate_radps=cfg.max_turn_rate_radps,
+                                 grid_resolution_m=cfg.grid_resolution_m,
+                                 smoothing_m=cfg.smoothing_m, starts_per_room=cfg.starts_per_room)
+    return load_trajectories_csv(cfg.path, ts_s=robot.ts_s, plan=plan)
+
+
+_CACHE: dict[str, tuple] = {}
+_CACHE_SIZE = 8
+
+
+def _build_arrays(scenario: Scenario) -> tuple:
+    from .geometry import candidate_grid
+
+    plan = load_floorplan(scenario.floorplan)
+    cands = candidate_grid(plan, scenario.camera, grid=scenario.placement.grid,
+                           wall_margin_m=scenario.placement.wall_margin_m)
+    cands.setflags(write=False)
+    trajs = tuple(make_trajectories(plan, scenario.trajectories, scenario.robot))
+    return plan, cands, trajs
+
+
+def build_environment(scenario: Scenario | str | Path) -> Environment:
+    """Plan, candidates and trajectories of a scenario (deterministic; cached in-process).
+
+    Parameters
+    ----------
+    scenario : Scenario, built-in name or TOML path
+
+    Returns
+    -------
+    Environment
+        Same scenario, same arrays; arrays are read-only because the cache shares them.
+    """
+    scenario = load_scenario(scenario)
+    key = json.dumps(_env_key(scenario), sort_keys=True)
+    if key not in _CACHE:
+        if len(_CACHE) >= _CACHE_SIZE:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = _build_arrays(scenario)
+    plan, cands, trajs = _CACHE[key]
+    return Environment(scenario=scenario, plan=plan, candidates=cands, trajectories=trajs)
+
+
+def _env_key(scenario: Scenario) -> dict:
+    """The parameters the environment depends on (sensor noise and xi do not matter)."""
+    d = scenario.to_dict()
+    return {k: d[k] for k in ("floorplan", "trajectories", "robot", "camera")} | \
+        {"placement": {k: d["placement"][k] for k in ("grid", "wall_margin_m")}}
