@@ -81,12 +81,13 @@ def linearise(states, ts_s, robot: RobotConfig, noise: NoiseConfig, *, walls=Non
     K = p.shape[0]
     F = np.zeros((K, 5, 5))
     Q = np.zeros((K, 5, 5))
-    F[0] = np.eye(5)
-    if K > 1:
+    if not np.all(np.isfinite(p)):
+        raise InputError("states must be finite, got non-finite values")
+    motion_jacobian(p[:1], ts_s)  # validates ts_s even when K < 2
+    if K:
+        F[0] = np.eye(5)
         F[1:] = motion_jacobian(p[:-1], ts_s)
         Q[1:] = process_noise(p[:-1], ts_s, noise)
-    elif K == 1:
-        motion_jacobian(p, ts_s)  # validates the state and ts_s
     He, var_e = encoder_rows(robot, noise)
 
     use_walls = walls is not None and rgbd is not None and rgbd.enabled and K > 0
