@@ -27,32 +27,40 @@ def _polys(geom):
     return list(getattr(geom, "geoms", [geom]))
 
 
-def draw_plan(ax, plan, *, rooms: bool = True, room_labels: bool = True) -> None:
-    """Draw free space (white), obstacles (grey), rooms (pastel fills, labels) and walls."""
+def _fill(ax, geom, **kwargs) -> None:
+    """Fill a (Multi)Polygon with its holes as one patch."""
     from matplotlib.patches import PathPatch
     from matplotlib.path import Path as MplPath
 
-    x0, y0, x1, y1 = plan.bounds
-    ax.set_facecolor("0.8")
-    for poly in _polys(plan.free):
-        verts, codes = [], []
+    verts, codes = [], []
+    for poly in _polys(geom):
         for ring in [poly.exterior, *poly.interiors]:
             xy = np.asarray(ring.coords)
+            if len(xy) < 3:
+                continue
             verts.extend(xy)
             codes.extend([MplPath.MOVETO] + [MplPath.LINETO] * (len(xy) - 2) + [MplPath.CLOSEPOLY])
-        ax.add_patch(PathPatch(MplPath(verts, codes), facecolor="white", edgecolor="none",
-                               zorder=0))
+    if verts:
+        ax.add_patch(PathPatch(MplPath(verts, codes), **kwargs))
+
+
+def draw_plan(ax, plan, *, rooms: bool = True, room_labels: bool = True) -> None:
+    """Draw free space (white), obstacles (grey), rooms (pastel fills, labels), keep-outs, walls."""
+    x0, y0, x1, y1 = plan.bounds
+    ax.set_facecolor("0.8")
+    _fill(ax, plan.free, facecolor="white", edgecolor="none", zorder=0)
     if rooms and plan.rooms:
         cmap = _pyplot().get_cmap("tab20")
         for i, room in enumerate(plan.rooms):
-            for poly in _polys(room.polygon):
-                xy = np.asarray(poly.exterior.coords)
-                ax.fill(xy[:, 0], xy[:, 1], color=cmap(i % 20), alpha=0.35, lw=0, zorder=1,
-                        label="rooms" if i == 0 and poly is _polys(room.polygon)[0] else None)
+            _fill(ax, room.polygon, facecolor=cmap(i % 20), alpha=0.35, edgecolor="none",
+                  zorder=1, label=f"rooms ({len(plan.rooms)})" if i == 0 else None)
             if room_labels:
                 p = room.polygon.representative_point()
                 ax.text(p.x, p.y, room.name, fontsize=5, ha="center", va="center", zorder=5,
                         color="0.2")
+    for i, k in enumerate(plan.keepouts):
+        _fill(ax, k, facecolor="none", edgecolor="tab:purple", hatch="///", lw=0.8, zorder=2,
+              label="keep-out" if i == 0 else None)
     if len(plan.walls):
         from matplotlib.collections import LineCollection
 
@@ -107,7 +115,7 @@ def plot_environment(env, *, n_trajectories: int | None = 50, title: str | None 
     if len(c):
         ax.plot(c[:, 0], c[:, 1], "+", color="tab:red", ms=3, mew=0.6, zorder=6,
                 label=f"candidates ({len(c)})")
-    ax.legend(loc="upper right", fontsize=7, framealpha=0.9)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, framealpha=0.9)
     if title is None:
         title = (f"{env.scenario.name}: {plan.free_area_m2:.0f} m² free, {plan.n_rooms} rooms, "
                  f"{len(plan.walls)} walls, {len(env.candidates)} candidates, "

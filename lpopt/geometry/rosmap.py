@@ -37,8 +37,8 @@ from shapely.geometry import MultiPolygon, Polygon
 from ..errors import InputError
 from .floorplan import FloorPlan, Room, boundary_segments
 
-__all__ = ["OccupancyGrid", "read_pgm", "read_ros_map", "clean_free_mask", "segment_rooms",
-           "mask_to_polygon", "load_ros_map"]
+__all__ = ["OccupancyGrid", "read_pgm", "write_pgm", "read_ros_map", "write_ros_map",
+           "clean_free_mask", "segment_rooms", "mask_to_polygon", "load_ros_map"]
 
 log = logging.getLogger(__name__)
 
@@ -153,6 +153,52 @@ def read_pgm(path: str | Path) -> np.ndarray:
     scale = 255.0 / maxval
     return np.asarray(np.round(img.astype(float) * scale), dtype=np.uint8) if maxval != 255 \
         else np.asarray(img, dtype=np.uint8)
+
+
+def write_pgm(path: str | Path, image: np.ndarray) -> None:
+    """Write a ``uint8`` image (row 0 at the top) as binary PGM (P5), atomically."""
+    from .._io import atomic_open
+
+    img = np.asarray(image)
+    if img.ndim != 2 or img.dtype != np.uint8:
+        raise InputError(f"write_pgm: image must be a 2-D uint8 array, got {img.dtype} "
+                         f"{img.shape}")
+    with atomic_open(path, "wb") as fh:
+        fh.write(f"P5\n{img.shape[1]} {img.shape[0]}\n255\n".encode("ascii"))
+        fh.write(np.ascontiguousarray(img).tobytes())
+
+
+def write_ros_map(yaml_path: str | Path, image: np.ndarray, *, resolution_m: float,
+                  origin=(0.0, 0.0, 0.0), occupied_thresh: float = 0.65,
+                  free_thresh: float = 0.196) -> Path:
+    """Write a map_server map: ``<stem>.pgm`` next to ``yaml_path`` and the YAML itself.
+
+    Parameters
+    ----------
+    yaml_path : str or Path
+    image : np.ndarray of uint8, shape (H, W)
+        Row 0 at the top; 254 free, 0 occupied, 205 unknown (``negate: 0``).
+    resolution_m : float
+        Pixel size [m].
+    origin : (x, y, yaw)
+        Lower-left pixel corner [m, m, rad].
+
+    Returns
+    -------
+    Path
+        The PGM path.
+    """
+    from .._io import atomic_open
+
+    yaml_path = Path(yaml_path)
+    pgm = yaml_path.with_suffix(".pgm")
+    write_pgm(pgm, image)
+    ox, oy, yaw = (float(v) for v in origin)
+    with atomic_open(yaml_path, "w", encoding="utf-8") as fh:
+        fh.write(f"image: {pgm.name}\nresolution: {float(resolution_m):.6f}\n"
+                 f"origin: [{ox:.6f}, {oy:.6f}, {yaw:.6f}]\nnegate: 0\n"
+                 f"occupied_thresh: {occupied_thresh}\nfree_thresh: {free_thresh}\n")
+    return pgm
 
 
 def _read_image(path: Path) -> np.ndarray:
