@@ -484,25 +484,30 @@ def _visible_walls_chunk(poses, k0, k1, walls, wptr, witems, wx0, wy0, wcell, wn
                         nloc += 1
         for m in range(nloc):
             acc[m] = 0.0
-        for j in range(n_rays):
+        # a run of consecutive bins with one owner is one bearing interval of that wall, and
+        # length along a wall is additive in bearing (s = rho tan psi): one pass per run
+        j = 0
+        while j < n_rays:
             m = owner[j]
-            if m < 0:
-                continue
-            lo = -beta + j * delta - wphin[m]
-            hi = lo + delta
-            lo, hi = max(lo, wpsia[m]), min(hi, wpsib[m])
-            if lo >= hi:
-                continue
-            pn = wpsin[m]
-            rho = wrho[m]
-            # length along the wall of [lo, hi] minus the too-near bearings (-pn, pn)
-            if hi <= -pn or lo >= pn:
-                acc[m] += rho * (math.tan(hi) - math.tan(lo))
-            else:
-                if lo < -pn:
-                    acc[m] += rho * (math.tan(-pn) - math.tan(lo))
-                if hi > pn:
-                    acc[m] += rho * (math.tan(hi) - math.tan(pn))
+            j_end = j
+            while j_end + 1 < n_rays and owner[j_end + 1] == m:
+                j_end += 1
+            if m >= 0:
+                lo = -beta + j * delta - wphin[m]
+                hi = -beta + (j_end + 1) * delta - wphin[m]
+                lo, hi = max(lo, wpsia[m]), min(hi, wpsib[m])
+                if lo < hi:
+                    pn = wpsin[m]
+                    rho = wrho[m]
+                    # length of [lo, hi] minus the too-near bearings (-pn, pn)
+                    if hi <= -pn or lo >= pn:
+                        acc[m] += rho * (math.tan(hi) - math.tan(lo))
+                    else:
+                        if lo < -pn:
+                            acc[m] += rho * (math.tan(-pn) - math.tan(lo))
+                        if hi > pn:
+                            acc[m] += rho * (math.tan(hi) - math.tan(pn))
+            j = j_end + 1
         cnt = 0
         for m in range(nloc):
             if acc[m] >= min_len and acc[m] > 0:
