@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -79,31 +80,60 @@ def highs(problem: CoverageProblem, *, time_limit=None, seed=None, options=None)
     mip_rel_gap = float(opts.get("mip_rel_gap", 0.0))
     if not (0.0 <= mip_rel_gap < 1.0):
         raise InputError(f"options['mip_rel_gap']: must lie in [0, 1), got {mip_rel_gap}")
-    h = new_highs()
-    _apply_common_options(h, problem, time_limit=time_limit, seed=seed, mip_rel_gap=mip_rel_gap)
-    h.passModel(build_highs_model(problem))
-    if "write_model" in opts:
-        out = Path(opts["write_model"])
-        if out.suffix.lower() not in (".mps", ".lp"):
-            raise InputError(f"options['write_model']: must end in .mps or .lp, got {out}")
-        out.parent.mkdir(parents=True, exist_ok=True)
-        h.writeModel(str(out))
+    write_model = opts.get("write_model")
+    if write_model is not None and Path(write_model).suffix.lower() not in (".mps", ".lp"):
+        raise InputError(f"options['write_model']: must end in .mps or .lp, got {write_model}")
+    t0 = time.perf_counter()
     info: dict = {}
+    warm = None
     if opts.get("warm_start", True):
         picks, n_open = greedy_order(problem)
         if n_open == 0:
-            sol = highspy.HighsSolution()
-            x = np.zeros(problem.n_cols)
-            x[picks] = 1.0
-            sol.col_value = x.tolist()
-            sol.value_valid = True
-            h.setSolution(sol)
+            warm = picks
             info["warm_start_objective"] = float(problem.costs[picks].sum())
+    result, suspect = _run(problem, time_limit=time_limit, seed=seed, mip_rel_gap=mip_rel_gap,
+                           warm=warm, write_model=write_model, info=dict(info))
+    if suspect and warm is not None:
+        # HiGHS 1.16 with presolve and a user solution can claim "optimal" for the start
+        # point with an inconsistent objective and bound; a cold solve does not.
+        logger.info("HiGHS answer after warm start is inconsistent; solving again cold")
+        left = None if time_limit is None else time_limit - (time.perf_counter() - t0)
+        if left is None or left > 0:
+            info["warm_start_retry"] = True
+            result, suspect = _run(problem, time_limit=left, seed=seed,
+                                   mip_rel_gap=mip_rel_gap, warm=None, write_model=None,
+                                   info=info)
+    if suspect:
+        return make_placement(problem, result.selected, Status.FEASIBLE,
+                              lower_bound=result.lower_bound, info=result.info,
+                              message="HiGHS reported optimal but its bound does not prove it")
+    return result
+
+
+def _run(problem, *, time_limit, seed, mip_rel_gap, warm, write_model, info):
+    import highspy
+
+    h = new_highs()
+    _apply_common_options(h, problem, time_limit=time_limit, seed=seed, mip_rel_gap=mip_rel_gap)
+    h.passModel(build_highs_model(problem))
+    if write_model is not None:
+        out = Path(write_model)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        h.writeModel(str(out))
+    if warm is not None:
+        sol = highspy.HighsSolution()
+        x = np.zeros(problem.n_cols)
+        x[warm] = 1.0
+        sol.col_value = x.tolist()
+        sol.value_valid = True
+        h.setSolution(sol)
     h.run()
-    return _read_mip_result(h, problem, info)
+    return _read_mip_result(h, problem, info, mip_rel_gap)
 
 
-def _read_mip_result(h, problem: CoverageProblem, info: dict) -> Placement:
+def _read_mip_result(h, problem: CoverageProblem, info: dict,
+                     mip_rel_gap: float) -> tuple[Placement, bool]:
+    """The placement HiGHS found, and whether its claim of optimality is inconsistent."""
     import highspy
 
     status = h.getModelStatus()
@@ -114,8 +144,8 @@ def _read_mip_result(h, problem: CoverageProblem, info: dict) -> Placement:
     if math.isfinite(bound):
         lower = math.ceil(bound - 1e-6) if integral_costs(problem) else bound
     if status == highspy.HighsModelStatus.kInfeasible:
-        return make_placement(problem, None, Status.INFEASIBLE,
-                              message="HiGHS proved that no placement covers every row", info=info)
+        return make_placement(problem, None, Status.INFEASIBLE, info=info,
+                              message="HiGHS proved that no placement covers every row"), False
     selected = None
     if int(hinfo.primal_solution_status) == int(highspy.SolutionStatus.kSolutionStatusFeasible):
         x = np.asarray(h.getSolution().col_value)
@@ -126,11 +156,17 @@ def _read_mip_result(h, problem: CoverageProblem, info: dict) -> Placement:
             logger.warning("HiGHS returned a point that leaves a row uncovered; dropped")
     if status == highspy.HighsModelStatus.kOptimal and selected is not None:
         objective = float(problem.costs[selected].sum())
-        if lower is None or proven_by_bound(problem, objective, lower):
+        reported = float(hinfo.objective_function_value)
+        consistent = abs(reported - objective) <= 1e-6 * max(1.0, abs(objective))
+        if consistent and lower is not None and proven_by_bound(problem, objective, lower):
             return make_placement(problem, selected, Status.OPTIMAL, lower_bound=lower,
-                                  info=info)
+                                  info=info), False
+        if consistent and mip_rel_gap > 0.0:
+            return make_placement(problem, selected, Status.FEASIBLE, lower_bound=lower,
+                                  message="HiGHS stopped at its gap tolerance", info=info), False
+        info["reported_objective"] = reported
         return make_placement(problem, selected, Status.FEASIBLE, lower_bound=lower,
-                              message="HiGHS stopped at its gap tolerance", info=info)
+                              info=info), True
     limits = {highspy.HighsModelStatus.kTimeLimit, highspy.HighsModelStatus.kIterationLimit,
               highspy.HighsModelStatus.kSolutionLimit, highspy.HighsModelStatus.kInterrupt,
               highspy.HighsModelStatus.kObjectiveBound, highspy.HighsModelStatus.kMemoryLimit}
@@ -139,6 +175,6 @@ def _read_mip_result(h, problem: CoverageProblem, info: dict) -> Placement:
         msg = (f"{what} reached; best placement found so far" if selected is not None
                else f"{what} reached before any feasible placement")
         return make_placement(problem, selected, Status.LIMIT_REACHED, lower_bound=lower,
-                              message=msg, info=info)
-    return make_placement(problem, None, Status.ERROR,
-                          message=f"HiGHS ended with model status {status.name}", info=info)
+                              message=msg, info=info), False
+    return make_placement(problem, None, Status.ERROR, info=info,
+                          message=f"HiGHS ended with model status {status.name}"), False

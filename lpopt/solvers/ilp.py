@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import math
+import warnings
 
 import numpy as np
 
@@ -58,7 +59,9 @@ def ilp(problem: CoverageProblem, *, time_limit=None, seed=None, options=None) -
     s = seed_to_int(seed)
     if s is not None:
         solver_opts["random_seed"] = s
-    with quiet_stdout():
+    with quiet_stdout(), warnings.catch_warnings():
+        # cvxpy warns "may be inaccurate" on a time limit; the status already says so.
+        warnings.simplefilter("ignore", UserWarning)
         try:
             model.solve(solver=cp.HIGHS, verbose=bool(opts.get("verbose", False)),
                         **solver_opts)
@@ -89,11 +92,13 @@ def ilp(problem: CoverageProblem, *, time_limit=None, seed=None, options=None) -
             logger.info("cvxpy returned values that leave a row uncovered; dropped")
     if model.status == cp.OPTIMAL and selected is not None:
         objective = float(problem.costs[selected].sum())
-        if lower is None or proven_by_bound(problem, objective, lower):
+        if lower is not None and proven_by_bound(problem, objective, lower):
             return make_placement(problem, selected, Status.OPTIMAL, lower_bound=lower,
                                   info=info)
+        msg = ("HiGHS stopped at its gap tolerance" if mip_rel_gap > 0
+               else "HiGHS reported optimal but its bound does not prove it")
         return make_placement(problem, selected, Status.FEASIBLE, lower_bound=lower,
-                              message="HiGHS stopped at its gap tolerance", info=info)
+                              message=msg, info=info)
     if model.status in (cp.USER_LIMIT, cp.OPTIMAL_INACCURATE):
         msg = ("time limit reached; best placement found so far" if selected is not None
                else "time limit reached before any feasible placement")
