@@ -1,0 +1,111 @@
+"""``lpopt solve``: JSON contract, human output, npz input, one-line errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from lpopt.cli import main
+from lpopt.orlib import read_orlib
+from lpopt.problem import CoverageProblem, check_feasible, save_problem
+
+ORLIB = Path(__file__).resolve().parents[2] / "shared" / "data" / "orlib"
+KEYS = ["method", "status", "objective", "lower_bound", "gap", "n_selected", "selected",
+        "runtime_s", "n_rows", "n_cols"]
+
+
+def _run(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+@pytest.mark.parametrize("method", ["greedy", "highs"])
+def test_json_keys_and_a_feasible_answer(method):
+    res = _run("solve", ORLIB / "scpe1.txt", "--method", method, "--json", "--seed", 1)
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert list(out) == KEYS
+    p = read_orlib(ORLIB / "scpe1.txt")
+    assert check_feasible(p, out["selected"]).ok
+    assert out["n_selected"] == len(out["selected"]) and (out["n_rows"], out["n_cols"]) == (50, 500)
+    assert out["objective"] == pytest.approx(p.costs[out["selected"]].sum())
+
+
+def test_unit_costs_and_cover():
+    res = _run("solve", ORLIB / "scpe1.txt", "--unit-costs", "--cover", 2, "--method",
+               "greedy-prune", "--json")
+    out = json.loads(res.stdout)
+    p, _ = read_orlib(ORLIB / "scpe1.txt", unit_costs=True).with_cover(2)
+    assert check_feasible(p, out["selected"]).ok and out["objective"] == out["n_selected"]
+
+
+def test_npz_input(tmp_path):
+    p = CoverageProblem(np.array([[1, 1, 0], [0, 1, 1], [1, 0, 1]]), costs=[1, 1, 3])
+    path = save_problem(tmp_path / "c.npz", p, meta={"scenario": "toy"})
+    out = json.loads(_run("solve", path, "--method", "ilp", "--json").stdout)
+    assert out["status"] == "OPTIMAL" and out["objective"] == 2 and out["selected"] == [0, 1]
+
+
+def test_human_summary():
+    res = _run("solve", ORLIB / "scpe1.txt", "--method", "lp-round", "--seed", 0)
+    assert res.exit_code == 0 and "status" in res.stdout and "objective" in res.stdout
+    with pytest.raises(json.JSONDecodeError):
+        json.loads(res.stdout)
+
+
+def test_infeasible_exits_one_with_json(tmp_path):
+    p = CoverageProblem(np.array([[1, 0], [0, 0]]))
+    path = save_problem(tmp_path / "inf.npz", p)
+    res = _run("solve", path, "--json")
+    assert res.exit_code == 1
+    out = json.loads(res.stdout)
+    assert out["status"] == "INFEASIBLE" and out["selected"] is None
+
+
+@pytest.mark.parametrize("content, match", [
+    ("2 3\n 1 2\n", "file ends early"),
+    ("2 3\n 1 2 3\n 2 1 x\n 1 3\n", "line 3, token 3: expected a number"),
+    ("2 3\n 1 2 3\n 2 1 9\n 1 3\n", "expected a column index in 1..3"),
+    ("2 3\n 1 2 3\n 2 1 2\n 1 3\n 4 4\n", "wrong counts"),
+])
+def test_malformed_file_is_one_error_line(tmp_path, content, match):
+    f = tmp_path / "scpbad.txt"
+    f.write_text(content)
+    res = _run("solve", f, "--json")
+    assert res.exit_code == 2 and res.stdout == ""
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("lpopt: error: ") and match in lines[0]
+    assert "Traceback" not in res.stderr and "scpbad.txt" in lines[0]
+
+
+@pytest.mark.parametrize("args, match", [
+    (["--method", "nope"], "--method: must be one of greedy, greedy-prune"),
+    (["--cover", "0"], "--cover: must be an integer >= 1"),
+    (["--time-limit", "-2", "--method", "highs"], "time_limit: must be a positive"),
+])
+def test_bad_options(args, match):
+    res = _run("solve", ORLIB / "scpe1.txt", *args)
+    assert res.exit_code == 2 and match in res.stderr
+
+
+def test_unknown_file_kind(tmp_path):
+    f = tmp_path / "problem.csv"
+    f.write_text("1,2\n")
+    res = _run("solve", f)
+    assert res.exit_code == 2 and "must be an lpopt coverage .npz" in res.stderr
+
+
+def test_real_process_stdout_is_only_json():
+    """HiGHS prints a banner on fd 1 in a fresh process: it must not reach stdout."""
+    exe = Path(sys.executable).with_name("lpopt")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "lpopt.cli"]
+    proc = subprocess.run(cmd + ["solve", str(ORLIB / "scpe1.txt"), "--method", "highs",
+                                 "--json"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["status"] == "OPTIMAL" and out["objective"] == 5
