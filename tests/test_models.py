@@ -269,7 +269,34 @@ def test_reset_dominates_every_real_posterior(camera):
                 assert M.uncertainty_m(post) <= M.uncertainty_m(P_reset) + 1e-12
                 worst_f = max(worst_f, M.uncertainty_m(post))
     # not vacuous: P_reset is within a small factor of the worst real detection
-    assert M.uncertainty_m(P_reset) < 2.0 * worst_f
+    assert M.uncertainty_m(P_reset) < 3.0 * worst_f
+
+
+def test_reset_is_close_to_the_worst_detection_after_dead_reckoning():
+    """From P_reset the bound is reached no later than from any real detection (sound), and
+    at most 5 % earlier than from the worst one (tight where it matters)."""
+    from lpopt.sensors import linearise, propagate_reference
+
+    K = 600
+    states = np.zeros((K, 5))
+    states[:, 0] = ROBOT.speed_mps * ROBOT.ts_s * np.arange(K)
+    states[:, 3] = ROBOT.speed_mps
+    lin = linearise(states, ROBOT.ts_s, ROBOT, NOISE)
+    xi = 0.3
+
+    def steps_to_xi(P0):
+        f = M.uncertainty_m(propagate_reference(lin, P0, 0))
+        return int(np.flatnonzero(f > xi)[0])
+
+    diffuse = np.zeros((5, 5))
+    diffuse[:3, :3] = 1e8 * np.eye(3)
+    diffuse[3:, 3:] = M.encoder_steady_state(ROBOT, NOISE)[0]
+    rng = np.random.default_rng(7)
+    real = [steps_to_xi(_posterior(diffuse, states[0], [b[0], b[1], 0.0], ROBOT, NOISE, CAMERA))
+            for b in _random_sda_points(rng, CAMERA, 40)]
+    ours = steps_to_xi(M.reset_covariance(ROBOT, NOISE, CAMERA))
+    assert ours <= min(real)
+    assert ours >= 0.95 * min(real)
 
 
 def test_reset_is_tight_and_rotates_with_heading():

@@ -490,7 +490,7 @@ def _reset_shape(camera: CameraConfig, horizon_m: float) -> np.ndarray:
 
 
 def reset_covariance(robot: RobotConfig, noise: NoiseConfig, camera: CameraConfig, *,
-                     theta: float = 0.0, horizon_m: float = 10.0) -> np.ndarray:
+                     theta: float = 0.0, horizon_m: float = 20.0) -> np.ndarray:
     """Covariance ``P_reset`` right after a landmark detection (the seed's ``g(N^c)``).
 
     Recipe (DESIGN.md "Model"):
@@ -526,6 +526,10 @@ def reset_covariance(robot: RobotConfig, noise: NoiseConfig, camera: CameraConfi
         Heading of the robot at the detection [rad].
     horizon_m : float, keyword-only
         Length of the straight run over which the reset's heading effect is weighed [m].
+        Best near the distance dead reckoning takes to reach ``xi``: with the defaults
+        (``xi = 0.3 m``, no RGB-D) the bound is reached after 17.2 m from this reset,
+        against 17.5 m from the worst real detection (a landmark at the SDA's near corner)
+        and 18.9 m from the best (far end of the axis); ``horizon_m = 10`` gives 16.3 m.
 
     Returns
     -------
