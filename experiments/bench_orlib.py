@@ -1,0 +1,207 @@
+"""OR-Library benchmark: every instance, both cost variants, every solver method.
+
+Writes ``results/orlib.csv`` (atomically, at the end) with the columns
+instance, costs, best_known, method, status, objective, lower_bound, gap_to_best_pct,
+runtime_s, seed, time_limit_s, n_rows, n_cols, and prints a summary per method (mean and
+max gap to the best known value, total time) plus the checks of issue 2 (criteria 3, 5, 6).
+
+Usage::
+
+    .venv/bin/python experiments/bench_orlib.py [--time-limit 60] [--methods ...]
+        [--instances ...] [--costs file unit] [--data DIR] [--out results/orlib.csv]
+
+Runtimes are wall-clock on whatever machine runs this; the compiled kernels (numba) and
+HiGHS are warmed up on a tiny problem first so that no compile time is measured.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import logging
+import math
+import re
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from lpopt._io import atomic_open
+from lpopt.orlib import read_orlib
+from lpopt.problem import CoverageProblem, check_feasible
+from lpopt.solvers import METHODS, solve
+
+HERE = Path(__file__).resolve()
+DEFAULT_DATA = HERE.parents[1].parent / "shared" / "data" / "orlib"
+DEFAULT_OUT = HERE.parents[1] / "results" / "orlib.csv"
+COLUMNS = ["instance", "costs", "best_known", "method", "status", "objective", "lower_bound",
+           "gap_to_best_pct", "runtime_s", "seed", "time_limit_s", "n_rows", "n_cols"]
+
+logger = logging.getLogger("bench_orlib")
+
+
+def _natural_key(name: str):
+    # scp41 < scp42 < ... < scp410, then set 5, 6, a, ..., rail last.
+    m = re.match(r"(scp|rail)([a-z]*?)(cyc)?(\d+)$", name)
+    if not m:
+        return (2, name, 0)
+    kind, letters, cyc, digits = m.groups()
+    if kind == "rail":
+        return (1, "", int(digits))
+    if letters or cyc:
+        return (0, (letters or "") + (cyc or ""), int(digits))
+    return (0, digits[0], int(digits[1:]))
+
+
+def load_best_known(data: Path) -> dict[tuple[str, str], float]:
+    path = data / "optima.csv"
+    if not path.is_file():
+        return {}
+    with open(path, newline="") as fh:
+        return {(r["instance"], r["costs"]): float(r["best_known"]) for r in csv.DictReader(fh)}
+
+
+def warm_up() -> None:
+    """Compile/load the numba kernels and start HiGHS once, outside every timing."""
+    p = CoverageProblem(np.array([[1, 1, 0], [0, 1, 1]]), costs=[1.0, 2.0, 1.0])
+    for method in METHODS:
+        solve(p, method, seed=0)
+
+
+def _fmt(v):
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return f"{v:.6g}" if not v.is_integer() else f"{int(v)}"
+    return str(v)
+
+
+def run(data: Path, instances: list[str] | None, methods: list[str], cost_kinds: list[str],
+        time_limit: float, seed: int) -> list[dict]:
+    best = load_best_known(data)
+    files = sorted(data.glob("*.txt"), key=lambda p: _natural_key(p.stem))
+    if instances:
+        wanted = set(instances)
+        files = [f for f in files if f.stem in wanted]
+        missing = wanted - {f.stem for f in files}
+        if missing:
+            raise SystemExit(f"bench_orlib: no such instance in {data}: {sorted(missing)}")
+    rows = []
+    for kind in cost_kinds:
+        for f in files:
+            problem = read_orlib(f, unit_costs=(kind == "unit"))
+            bk = best.get((f.stem, kind))
+            for method in methods:
+                tl = time_limit if (METHODS[method].exact or method == "lp-round") else None
+                r = solve(problem, method, time_limit=tl, seed=seed)
+                if r.selected is not None and not check_feasible(problem, r.selected).ok:
+                    raise AssertionError(f"{f.stem}/{kind}/{method}: infeasible placement")
+                gap = (None if (bk is None or r.objective is None)
+                       else 100.0 * (r.objective - bk) / bk)
+                row = {
+                    "instance": f.stem, "costs": kind, "best_known": bk, "method": method,
+                    "status": r.status.value, "objective": r.objective,
+                    "lower_bound": r.lower_bound, "gap_to_best_pct": gap,
+                    "runtime_s": r.runtime_s, "seed": seed, "time_limit_s": tl,
+                    "n_rows": problem.n_rows, "n_cols": problem.n_cols,
+                }
+                rows.append(row)
+                print(f"{f.stem:>9} {kind:4} {method:12} {r.status.value:13} "
+                      f"obj={_fmt(r.objective):>6} lb={_fmt(r.lower_bound):>8} "
+                      f"best={_fmt(bk):>5} t={r.runtime_s:8.3f}s", file=sys.stderr, flush=True)
+    return rows
+
+
+def write_csv(rows: list[dict], out: Path) -> None:
+    with atomic_open(out, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS)
+        w.writeheader()
+        for row in rows:
+            w.writerow({k: _fmt(row[k]) if isinstance(row[k], float) or row[k] is None
+                        else row[k] for k in COLUMNS})
+
+
+def _set_of(name: str) -> str:
+    m = re.match(r"scp(cyc|[a-z]|\d)", name)
+    return "rail" if name.startswith("rail") else (m.group(1) if m else name)
+
+
+def summarise(rows: list[dict]) -> str:
+    lines = []
+    for kind in sorted({r["costs"] for r in rows}):
+        lines.append(f"costs={kind}: per method over instances with a best known value")
+        lines.append(f"  {'method':12} {'n':>3} {'mean_gap%':>9} {'max_gap%':>8} "
+                     f"{'at_best':>7} {'optimal':>7} {'total_s':>8} {'max_s':>8}")
+        for method in dict.fromkeys(r["method"] for r in rows):
+            sel = [r for r in rows if r["costs"] == kind and r["method"] == method]
+            gaps = [r["gap_to_best_pct"] for r in sel if r["gap_to_best_pct"] is not None]
+            at_best = sum(1 for g in gaps if abs(g) < 1e-9)
+            n_opt = sum(1 for r in sel if r["status"] == "OPTIMAL")
+            total = sum(r["runtime_s"] for r in sel)
+            mx = max((r["runtime_s"] for r in sel), default=math.nan)
+            lines.append(f"  {method:12} {len(sel):3d} "
+                         f"{np.mean(gaps) if gaps else math.nan:9.2f} "
+                         f"{max(gaps) if gaps else math.nan:8.2f} {at_best:7d} {n_opt:7d} "
+                         f"{total:8.2f} {mx:8.3f}")
+    lines += criteria(rows)
+    return "\n".join(lines)
+
+
+def criteria(rows: list[dict]) -> list[str]:
+    out = ["", "issue 2 checks"]
+    exact_sets = {"4", "5", "6", "a", "e", "rail"}
+    for method in [m for m in METHODS if METHODS[m].exact]:
+        sel = [r for r in rows if r["method"] == method and r["costs"] == "file"
+               and _set_of(r["instance"]) in exact_sets and r["best_known"] is not None]
+        bad = [r["instance"] for r in sel
+               if not (r["status"] == "OPTIMAL" and r["objective"] == r["best_known"])]
+        if sel:
+            out.append(f"  criterion 3 {method}: {len(sel) - len(bad)}/{len(sel)} costs=file "
+                       f"instances of sets 4,5,6,A,E,rail516 OPTIMAL at best known"
+                       + (f"; not: {', '.join(bad)}" if bad else ""))
+    g = [r for r in rows if r["method"] == "greedy" and _set_of(r["instance"]) in
+         {"4", "5", "6", "a", "e"}]
+    if g:
+        worst = max(g, key=lambda r: r["runtime_s"])
+        out.append(f"  criterion 5 greedy: max runtime {worst['runtime_s'] * 1e3:.2f} ms "
+                   f"({worst['instance']}, costs={worst['costs']}) over {len(g)} runs of sets "
+                   f"4-6, A, E; {'< 0.1 s' if worst['runtime_s'] < 0.1 else 'NOT < 0.1 s'}")
+    for kind in ("file", "unit"):
+        parts = []
+        for method in [m for m in METHODS if not METHODS[m].exact]:
+            gaps = [r["gap_to_best_pct"] for r in rows if r["method"] == method
+                    and r["costs"] == kind and _set_of(r["instance"]) in {"4", "5", "6", "a"}
+                    and r["gap_to_best_pct"] is not None]
+            if gaps:
+                parts.append(f"{method} mean {np.mean(gaps):.2f}% max {max(gaps):.2f}%")
+        if parts:
+            out.append(f"  criterion 6 costs={kind}, sets 4,5,6,A: " + "; ".join(parts))
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--time-limit", type=float, default=60.0,
+                    help="seconds per solve for ilp, highs and lp-round (default 60)")
+    ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    ap.add_argument("--instances", nargs="+", default=None, help="instance names, e.g. scp41")
+    ap.add_argument("--costs", nargs="+", default=["file", "unit"], choices=["file", "unit"])
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    args = ap.parse_args(argv)
+    if not args.data.is_dir():
+        raise SystemExit(f"bench_orlib: data folder not found: {args.data} (use --data)")
+    logging.basicConfig(level=logging.WARNING, stream=sys.stderr)
+    t0 = time.perf_counter()
+    warm_up()
+    rows = run(args.data, args.instances, args.methods, args.costs, args.time_limit, args.seed)
+    write_csv(rows, args.out)
+    print(summarise(rows))
+    print(f"\nwrote {args.out} ({len(rows)} rows) in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
