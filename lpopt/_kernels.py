@@ -35,8 +35,47 @@ def _scalar_updates(P, meas_h, meas_var, lo, hi, Ph):
 
 
 @njit(cache=True)
+def _offdiag_terms(F, ei, ej, ev):
+    # The entries of F - I; a unicycle F has 7 of them, so the predict below costs
+    # about 70 multiply-adds instead of the 250 of a dense F P F^T.
+    n = 0
+    for i in range(5):
+        for j in range(5):
+            e = F[i, j] - (1.0 if i == j else 0.0)
+            if e != 0.0:
+                ei[n] = i
+                ej[n] = j
+                ev[n] = e
+                n += 1
+    return n
+
+
+@njit(cache=True)
+def _predict(P, Q, ei, ej, ev, n_terms, tmp):
+    # P <- F P F^T + Q with F = I + E: tmp = P + E P, then P = tmp + tmp E^T + Q.
+    for i in range(5):
+        for j in range(5):
+            tmp[i, j] = P[i, j]
+    for t in range(n_terms):
+        i = ei[t]
+        j = ej[t]
+        e = ev[t]
+        for c in range(5):
+            tmp[i, c] += e * P[j, c]
+    for i in range(5):
+        for j in range(5):
+            P[i, j] = tmp[i, j] + Q[i, j]
+    for t in range(n_terms):
+        i = ei[t]
+        j = ej[t]
+        e = ev[t]
+        for r in range(5):
+            P[r, i] += e * tmp[r, j]
+
+
+@njit(cache=True)
 def _predict_update(P, F, Q, meas_h, meas_var, lo, hi, tmp, Ph):
-    # P <- F P F^T + Q, then the scalar updates of rows lo..hi-1.
+    # Dense-F variant for callers that apply one trajectory once (verification).
     for i in range(5):
         for j in range(5):
             s = 0.0
@@ -103,14 +142,20 @@ def violation_steps(F, Q, meas_ptr, meas_h, meas_var, P0, is_start, xi2):
     next_start = 0
     tmp = np.empty((5, 5))
     Ph = np.empty(5)
+    ei = np.empty(25, np.int64)
+    ej = np.empty(25, np.int64)
+    ev = np.empty(25)
     for k in range(K):
         if n_active > 0:
             lo = meas_ptr[k]
             hi = meas_ptr[k + 1]
+            n_terms = _offdiag_terms(F[k], ei, ej, ev)
+            Qk = Q[k]
             w = 0
             for a in range(n_active):
                 P = Ps[a]
-                _predict_update(P, F[k], Q[k], meas_h, meas_var, lo, hi, tmp, Ph)
+                _predict(P, Qk, ei, ej, ev, n_terms, tmp)
+                _scalar_updates(P, meas_h, meas_var, lo, hi, Ph)
                 if _lambda_max_xy(P) > xi2:
                     stops[slot_of[a]] = k
                 else:
