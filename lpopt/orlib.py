@@ -214,7 +214,7 @@ def read_orlib(path: str | os.PathLike, *, unit_costs: bool = False,
     Examples
     --------
     >>> p = read_orlib("scp41.txt")  # doctest: +SKIP
-    >>> p.n_rows, p.n_cols
+    >>> p.n_rows, p.n_cols  # doctest: +SKIP
     (200, 1000)
     """
     path = Path(path)
