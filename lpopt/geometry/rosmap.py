@@ -371,6 +371,73 @@ def mask_to_polygon(mask: np.ndarray, grid: OccupancyGrid, *, simplify_tolerance
     return result
 
 
+def _pair_stats(labels: np.ndarray, dist: np.ndarray):
+    """Adjacent label pairs with their saddle (widest clearance on the border) and border length."""
+    n = int(labels.max())
+    keys, vals = [], []
+    for a, b, da, db in ((labels[:, :-1], labels[:, 1:], dist[:, :-1], dist[:, 1:]),
+                         (labels[:-1, :], labels[1:, :], dist[:-1, :], dist[1:, :])):
+        sel = (a != b) & (a > 0) & (b > 0)
+        lo, hi = np.minimum(a[sel], b[sel]), np.maximum(a[sel], b[sel])
+        keys.append(lo.astype(np.int64) * (n + 1) + hi)
+        vals.append(np.minimum(da[sel], db[sel]))
+    key, val = np.concatenate(keys), np.concatenate(vals)
+    if len(key) == 0:
+        return np.zeros((0, 2), dtype=int), np.zeros(0), np.zeros(0)
+    uniq, inv, count = np.unique(key, return_inverse=True, return_counts=True)
+    saddle = np.zeros(len(uniq))
+    np.maximum.at(saddle, inv, val)
+    pairs = np.column_stack([uniq // (n + 1), uniq % (n + 1)]).astype(int)
+    return pairs, saddle, count.astype(float)
+
+
+def _merge_round(labels, dist, res, *, door_width_m, merge_ratio, min_room_area_m2):
+    n = int(labels.max())
+    peak = np.zeros(n + 1)
+    np.maximum.at(peak, labels.ravel(), dist.ravel())
+    area = np.bincount(labels.ravel(), minlength=n + 1) * res ** 2
+    pairs, saddle, border_px = _pair_stats(labels, dist)
+    if len(pairs) == 0:
+        return labels, False
+    border_m = border_px * res
+    small_peak = np.minimum(peak[pairs[:, 0]], peak[pairs[:, 1]])
+    wide = 2 * saddle >= door_width_m
+    # open connection: the passage (or the sum of passages around an obstacle) is nearly as
+    # wide as the narrower basin
+    score = np.maximum(saddle / small_peak, border_m / (2 * small_peak))
+    merge = wide & (score >= merge_ratio)
+    small = np.minimum(area[pairs[:, 0]], area[pairs[:, 1]]) < min_room_area_m2
+    parent = np.arange(n + 1)
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    # each basin merges at most once per round, so every decision uses up-to-date peaks
+    touched = np.zeros(n + 1, dtype=bool)
+    merged = False
+    for idx in np.argsort(-score, kind="stable"):
+        a, b = pairs[idx]
+        if merge[idx] and not touched[a] and not touched[b]:
+            parent[max(a, b)] = min(a, b)
+            touched[[a, b]] = True
+            merged = True
+    if not merged:
+        # small rooms join the neighbour with the widest passage
+        for idx in np.argsort(-saddle, kind="stable"):
+            a, b = pairs[idx]
+            if small[idx] and not touched[a] and not touched[b]:
+                parent[max(a, b)] = min(a, b)
+                touched[[a, b]] = True
+                merged = True
+    if not merged:
+        return labels, False
+    roots = np.array([find(i) for i in range(n + 1)])
+    return roots[labels], True
+
+
 def segment_rooms(mask: np.ndarray, resolution_m: float, *, door_width_m: float = 1.0,
                   merge_ratio: float = 0.75, min_room_area_m2: float = 4.0) -> np.ndarray:
     """Label the rooms of a free mask: watershed on the distance transform, then merging.
@@ -384,9 +451,11 @@ def segment_rooms(mask: np.ndarray, resolution_m: float, *, door_width_m: float 
     door_width_m : float, optional
         A passage narrower than this always separates two rooms [m].
     merge_ratio : float, optional
-        Two neighbouring basins merge when the clearance at the widest point of their common
-        border (the saddle) is at least ``merge_ratio`` times the smaller of their peak
-        clearances and the passage is wider than ``door_width_m``: a corridor and its
+        Two neighbouring basins merge when the passage between them is wider than
+        ``door_width_m`` and open: the clearance at the widest point of their common border
+        (the saddle) is at least ``merge_ratio`` times the smaller basin's peak clearance, or
+        the border length is at least ``merge_ratio`` times that basin's width (twice its
+        peak clearance; this catches the two passages around a pillar). A corridor and its
         junctions become one room, a room behind a door stays separate.
     min_room_area_m2 : float, optional
         Rooms smaller than this are merged into the neighbour with the widest passage [m^2].
@@ -400,9 +469,9 @@ def segment_rooms(mask: np.ndarray, resolution_m: float, *, door_width_m: float 
     -----
     Markers are the regional maxima of the (slightly smoothed) distance transform with
     dynamics above one pixel (``skimage.morphology.h_maxima``); each grows into a basin by a
-    marker watershed on the negated distance. Merging runs on the basin adjacency graph in
-    decreasing saddle order (a union-find over a merge tree), so the result does not depend on
-    label numbering.
+    marker watershed on the negated distance. Merging runs in rounds on the basin adjacency
+    graph: in each round the qualifying pairs are taken by decreasing score, each basin at most
+    once, then the statistics are recomputed; small rooms are merged once nothing else merges.
     """
     from scipy import ndimage
     from skimage.morphology import h_maxima
@@ -415,51 +484,11 @@ def segment_rooms(mask: np.ndarray, resolution_m: float, *, door_width_m: float 
     if n == 0:
         return np.zeros(mask.shape, dtype=int)
     labels = watershed(-smooth, markers, mask=mask)
-    n = int(labels.max())
-    peak = np.zeros(n + 1)
-    np.maximum.at(peak, labels.ravel(), dist.ravel())
-    area = np.bincount(labels.ravel(), minlength=n + 1) * resolution_m ** 2
-    # saddle per adjacent pair: widest clearance along the common border
-    pairs, vals = [], []
-    for a, b, da, db in ((labels[:, :-1], labels[:, 1:], dist[:, :-1], dist[:, 1:]),
-                         (labels[:-1, :], labels[1:, :], dist[:-1, :], dist[1:, :])):
-        sel = (a != b) & (a > 0) & (b > 0)
-        lo, hi = np.minimum(a[sel], b[sel]), np.maximum(a[sel], b[sel])
-        pairs.append(lo * (n + 1) + hi)
-        vals.append(np.minimum(da[sel], db[sel]))
-    key = np.concatenate(pairs)
-    val = np.concatenate(vals)
-    parent = np.arange(n + 1)
-
-    def find(i):
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    if len(key):
-        uniq, inv = np.unique(key, return_inverse=True)
-        saddle = np.zeros(len(uniq))
-        np.maximum.at(saddle, inv, val)
-        edges = sorted(zip(-saddle, uniq // (n + 1), uniq % (n + 1)))
-        for neg_s, a, b in edges:
-            ra, rb = find(int(a)), find(int(b))
-            if ra == rb:
-                continue
-            s = -neg_s
-            if 2 * s >= door_width_m and s >= merge_ratio * min(peak[ra], peak[rb]):
-                parent[rb] = ra
-                peak[ra] = max(peak[ra], peak[rb])
-                area[ra] += area[rb]
-        # small rooms: merge into the neighbour with the widest passage
-        for neg_s, a, b in edges:
-            ra, rb = find(int(a)), find(int(b))
-            if ra != rb and min(area[ra], area[rb]) < min_room_area_m2:
-                parent[rb] = ra
-                peak[ra] = max(peak[ra], peak[rb])
-                area[ra] += area[rb]
-    roots = np.array([find(i) for i in range(n + 1)])
-    labels = roots[labels] * (labels > 0)
+    for _ in range(100):  # merge rounds until nothing changes (a handful in practice)
+        labels, merged = _merge_round(labels, dist, resolution_m, door_width_m=door_width_m,
+                                      merge_ratio=merge_ratio, min_room_area_m2=min_room_area_m2)
+        if not merged:
+            break
     # relabel 1..R by decreasing area (ties by first pixel) for deterministic names
     ids = np.unique(labels[labels > 0])
     sizes = np.bincount(labels.ravel())
