@@ -31,6 +31,10 @@ _EXPORTS = {
     "FloorPlan": "lpopt.geometry",
     "Scenario": "lpopt.scenario",
     "load_scenario": "lpopt.scenario",
+    "build_environment": "lpopt.scenario",
+    "list_scenarios": "lpopt.scenario",
+    "Environment": "lpopt.scenario",
+    "Trajectory": "lpopt.geometry",
     "build_coverage": "lpopt.coverage",
     "verify_placement": "lpopt.verify",
 }
