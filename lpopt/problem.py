@@ -110,16 +110,31 @@ def _as_vector(values, length: int, name: str, *, integer: bool) -> np.ndarray:
 
 @numba.njit(cache=True)
 def _dominated_rows(indptr, indices, need, n_cols):  # pragma: no cover - compiled
-    """Rows that strictly contain a kept row whose need is at least theirs (rows distinct)."""
+    """Rows that strictly contain a kept row whose need is at least theirs (rows distinct).
+
+    Candidates for supersets of row s come from the posting list of s's rarest column,
+    restricted (binary search; postings are filled in order of row size) to longer rows.
+    A bit signature of every row (an exact bitset when n_cols <= 512, a column-mod-512
+    filter otherwise) rejects almost every non-superset in a few word operations; the
+    exact sorted-index check runs only on the survivors.
+    """
     n_rows = indptr.size - 1
     size = indptr[1:] - indptr[:-1]
+    n_words = min(8, max(1, (n_cols + 63) // 64))
+    n_bits = 64 * n_words
+    exact_sig = n_cols <= n_bits
+    sig = np.zeros((n_rows, n_words), dtype=np.uint64)
+    for r in range(n_rows):
+        for k in range(indptr[r], indptr[r + 1]):
+            b = indices[k] % n_bits
+            sig[r, b // 64] |= np.uint64(1) << np.uint64(b % 64)
     counts = np.zeros(n_cols + 1, dtype=np.int64)
     for k in range(indices.size):
         counts[indices[k] + 1] += 1
     col_ptr = np.cumsum(counts)
     fill = col_ptr[:-1].copy()
     col_rows = np.empty(indices.size, dtype=np.int64)
-    for r in range(n_rows):
+    for r in np.argsort(size, kind="mergesort"):
         for k in range(indptr[r], indptr[r + 1]):
             c = indices[k]
             col_rows[fill[c]] = r
@@ -134,27 +149,43 @@ def _dominated_rows(indptr, indices, need, n_cols):  # pragma: no cover - compil
             c = indices[k]
             if col_ptr[c + 1] - col_ptr[c] < col_ptr[best + 1] - col_ptr[best]:
                 best = c
-        for p in range(col_ptr[best], col_ptr[best + 1]):
+        lo = col_ptr[best]
+        hi = col_ptr[best + 1]
+        while lo < hi:  # first posting whose row is longer than s
+            mid = (lo + hi) // 2
+            if size[col_rows[mid]] <= size[s]:
+                lo = mid + 1
+            else:
+                hi = mid
+        for p in range(lo, col_ptr[best + 1]):
             r = col_rows[p]
-            if r == s or drop[r] or size[r] <= size[s] or need[r] > need[s]:
+            if drop[r] or need[r] > need[s]:
                 continue
-            lo0 = indptr[r]
-            hi0 = indptr[r + 1]
-            contained = True
-            for k in range(indptr[s], indptr[s + 1]):
-                c = indices[k]
-                lo = lo0
-                hi = hi0
-                while lo < hi:
-                    mid = (lo + hi) // 2
-                    if indices[mid] < c:
-                        lo = mid + 1
-                    else:
-                        hi = mid
-                if lo == hi0 or indices[lo] != c:
-                    contained = False
+            passes = True
+            for w in range(n_words):
+                if sig[s, w] & ~sig[r, w]:
+                    passes = False
                     break
-                lo0 = lo + 1  # both index lists are sorted
+            if not passes:
+                continue
+            contained = True
+            if not exact_sig:
+                lo0 = indptr[r]
+                hi0 = indptr[r + 1]
+                for k in range(indptr[s], indptr[s + 1]):
+                    c = indices[k]
+                    a = lo0
+                    b = hi0
+                    while a < b:
+                        mid = (a + b) // 2
+                        if indices[mid] < c:
+                            a = mid + 1
+                        else:
+                            b = mid
+                    if a == hi0 or indices[a] != c:
+                        contained = False
+                        break
+                    lo0 = a + 1  # both index lists are sorted
             if contained:
                 drop[r] = True
     return drop
@@ -320,9 +351,10 @@ class CoverageProblem:
 
         Notes
         -----
-        Superset search: each row is tested only against rows containing its rarest column
-        (shortest posting list), with an early-exit membership test (numba), about
-        ``O(sum_r |posting(rarest(r))| * log|row|)``; exact, no hashing collisions.
+        Superset search (numba): each row is tested only against the longer rows that
+        contain its rarest column, first by a bit signature (a few word operations, exact
+        when ``n_cols <= 512``), then by an exact sorted-index check; about
+        ``O(sum_r |posting(rarest(r))|)`` word operations, never a false drop.
         """
         mat = self.matrix
         indptr, indices = mat.indptr, mat.indices
