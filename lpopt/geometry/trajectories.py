@@ -238,6 +238,10 @@ class _PlanningGrid:
         # a little slack: smoothing may cut corners; samples are re-checked exactly afterwards
         allowed = free & (clr >= clearance_m + 0.25 * resolution_m)
         idx = np.flatnonzero(allowed)
+        # clearance of every cell centre (-1: outside): a Lipschitz bound certifies most samples
+        self._origin = np.array([x0, y0])
+        self._res, self._shape = resolution_m, (ny, nx)
+        self._cell_clr = np.where(free, clr, -1.0)
         node_of = np.full(len(centers), -1)
         node_of[idx] = np.arange(len(idx))
         self.xy = centers[idx]
@@ -263,6 +267,26 @@ class _PlanningGrid:
         self.n_components, self.component = csgraph.connected_components(self.graph,
                                                                           directed=False)
         self._pred: dict[int, np.ndarray] = {}
+
+    def clear_of_walls(self, plan: FloorPlan, xy: np.ndarray, clearance_m: float) -> bool:
+        """Whether every point is in free space at least ``clearance_m`` from the boundary.
+
+        Clearance is 1-Lipschitz, so a point within distance d of a free cell centre with
+        clearance c has clearance >= c - d; only points that this bound cannot certify go to
+        the exact (slower) :meth:`FloorPlan.clearance`.
+        """
+        ij = np.floor((xy - self._origin) / self._res).astype(int)
+        ny, nx = self._shape
+        inside = (ij[:, 0] >= 0) & (ij[:, 0] < nx) & (ij[:, 1] >= 0) & (ij[:, 1] < ny)
+        bound = np.full(len(xy), -np.inf)
+        flat = ij[inside, 1] * nx + ij[inside, 0]
+        centre = self._origin + (ij[inside] + 0.5) * self._res
+        bound[inside] = self._cell_clr[flat] - np.linalg.norm(xy[inside] - centre, axis=1)
+        unsure = ~((bound >= clearance_m) & (bound > 0))
+        if not unsure.any():
+            return True
+        rest = xy[unsure]
+        return bool(plan.contains(rest).all() and plan.clearance(rest).min() >= clearance_m)
 
     def path(self, source: int, target: int) -> np.ndarray | None:
         from scipy.sparse import csgraph
@@ -453,7 +477,7 @@ def room_trajectories(plan: FloorPlan, *, count: int = 1000, seed=0, speed_mps: 
         if np.abs(omega).max() > bound:
             rejected["turn_rate"] += 1
             continue
-        if not (plan.contains(xy).all() and plan.clearance(xy).min() >= clearance_m):
+        if not grid.clear_of_walls(plan, xy, clearance_m):
             rejected["clearance"] += 1
             continue
         ends = plan.room_of(xy[[0, -1]])
