@@ -40,6 +40,8 @@ __all__ = [
     "trajectory_clauses_reference",
     "build_coverage",
     "merge_identical_rows",
+    "setup_from_environment",
+    "trajectory_states",
 ]
 
 log = logging.getLogger(__name__)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_environment", "save_figure", "draw_plan"]
+__all__ = ["plot_environment", "save_figure", "draw_plan", "plot_placements", "plot_zeta_boxplot"]
 
 
 def _pyplot():
@@ -121,6 +121,91 @@ def plot_environment(env, *, n_trajectories: int | None = 50, title: str | None 
                  f"{len(plan.walls)} walls, {len(env.candidates)} candidates, "
                  f"{len(env.trajectories)} trajectories")
     ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def plot_placements(env, placements, *, title: str, n_trajectories: int | None = 0,
+                    candidates: bool = True):
+    """Landmark placements on the map, one colour per placement (the seed's Figs. 3 and 5).
+
+    Parameters
+    ----------
+    env : lpopt.scenario.Environment
+    placements : sequence of (label, xy (L, 2), colour)
+        Placed landmark positions [m].
+    title : str
+    n_trajectories : int or None
+        Trajectories drawn faintly underneath (0: none, None: all).
+    candidates : bool
+        Show the candidate grid as small grey dots.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    plt = _pyplot()
+    plan = env.plan
+    x0, y0, x1, y1 = plan.bounds
+    aspect = (y1 - y0) / max(x1 - x0, 1e-9)
+    width = 12.0
+    fig, ax = plt.subplots(figsize=(width, float(np.clip(width * aspect, 2.2, 14.0)) + 1.2))
+    draw_plan(ax, plan, rooms=False, room_labels=False)
+    trajs = env.trajectories
+    if n_trajectories is None or n_trajectories > 0:
+        if n_trajectories is not None and len(trajs) > n_trajectories:
+            pick = np.unique(np.linspace(0, len(trajs) - 1, n_trajectories).round().astype(int))
+            trajs = [trajs[i] for i in pick]
+        from matplotlib.collections import LineCollection
+
+        ax.add_collection(LineCollection([t.xy for t in trajs], colors="tab:blue",
+                                         linewidths=0.4, alpha=0.25, zorder=2,
+                                         label=f"trajectories ({len(trajs)})"))
+    if candidates and len(env.candidates):
+        c = env.candidates
+        ax.plot(c[:, 0], c[:, 1], ".", color="0.6", ms=1.5, zorder=4,
+                label=f"candidates ({len(c)})")
+    markers = ["o", "s", "^", "D"]
+    for i, (label, xy, colour) in enumerate(placements):
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        ax.plot(xy[:, 0], xy[:, 1], markers[i % len(markers)], color=colour, ms=5,
+                mec="k", mew=0.4, zorder=7 + i, alpha=0.9, label=f"{label}: {len(xy)}")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, framealpha=0.9)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plot_zeta_boxplot(panels, *, miss_prob: float, confidence: float, title: str):
+    """Box plots over trajectories of zeta(m_i, n) per cover factor (the seed's Fig. 4).
+
+    Parameters
+    ----------
+    panels : sequence of (label, {n: (T,) array of zeta values})
+    miss_prob, confidence : float
+        gamma_f (in the title) and nu_d (the dashed line at 1 - nu_d).
+    title : str
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 4.2), sharey=True,
+                             squeeze=False)
+    for ax, (label, by_n) in zip(axes[0], panels):
+        ns = sorted(by_n)
+        ax.boxplot([np.asarray(by_n[n], dtype=float) for n in ns], positions=ns, widths=0.6,
+                   showfliers=True, flierprops={"markersize": 3})
+        ax.axhline(1.0 - confidence, color="tab:red", ls="--", lw=1,
+                   label=f"1 - nu_d = {1.0 - confidence:.2f}")
+        ax.set_xlabel("cover factor n")
+        ax.set_title(label, fontsize=10)
+        ax.set_xticks(ns)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[0][0].set_ylabel(f"zeta(m_i, n), miss probability {miss_prob:g}")
+    fig.suptitle(title, fontsize=11)
     fig.tight_layout()
     return fig
 

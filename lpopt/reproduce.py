@@ -17,7 +17,6 @@ import json
 import logging
 import time
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -67,8 +66,7 @@ COLUMNS = [
 
 def paper_counts() -> pd.DataFrame:
     """The seed's landmark counts (Tables III and IV), shipped with the package."""
-    with resources.files("lpopt.data").joinpath("paper_landmark_counts.csv").open() as fh:
-        return pd.read_csv(fh)
+    return pd.read_csv(Path(__file__).resolve().parent / "data" / "paper_landmark_counts.csv")
 
 
 def _paper_lookup(spec: TableSpec) -> dict:
@@ -222,3 +220,86 @@ def write_table(df: pd.DataFrame, context: dict, out_dir) -> list[Path]:
     with atomic_open(meta_path, "w") as fh:
         json.dump(meta, fh, indent=2, sort_keys=True, default=str)
     return [csv_path, tex_path, meta_path]
+
+
+_COLOURS = {"no_rgbd": "tab:green", "rgbd": "tab:red"}
+_LABELS = {"no_rgbd": "without RGB-D", "rgbd": "with RGB-D"}
+FIG4_MISS_PROB = 0.4
+FIG4_CONFIDENCE = 0.95
+
+
+def _placement_xy(context, sensors, n, column="ilp"):
+    sel = context["placements"].get((sensors, n, column))
+    cands = context["coverages"][sensors].candidates
+    return np.zeros((0, 2)) if sel is None else cands[np.asarray(sel, dtype=int)]
+
+
+def make_figures(context, out_dir) -> list[Path]:
+    """The seed's figures for a computed table (exact placements; see module docstring).
+
+    Table III: ``fig3_corridor_n1.png``, ``fig3_corridor_n5.png`` (placements with and
+    without RGB-D) and ``fig4_zeta_boxplot.png`` (zeta(m_i, n) over the paths, gamma_f = 0.4).
+    Table IV: ``fig5_willow_trajectories.png``, ``fig5_willow_n1.png`` (gamma_f = 0) and
+    ``fig5_willow_n5.png`` (the cover factor found for gamma_f = 0.4, nu_d = 0.95).
+    """
+    from .detection import zeta
+    from .pipeline import landmarks_met_along, search_cover_factor
+    from .plotting import plot_environment, plot_placements, plot_zeta_boxplot, save_figure
+
+    out = Path(out_dir)
+    spec, env = context["spec"], context["env"]
+    name = context["base"].name
+    written = []
+    placements_done = {k[1] for k in context["placements"]}
+
+    def both(n):
+        return [(f"{_LABELS[s]}, n = {n}", _placement_xy(context, s, n), _COLOURS[s])
+                for s in ("no_rgbd", "rgbd")]
+
+    if spec.key == "table3":
+        for n in (1, 5):
+            if n not in placements_done:
+                continue
+            fig = plot_placements(env, both(n), n_trajectories=0,
+                                  title=f"Corridor {name}: optimal placements for cover factor "
+                                        f"n = {n} (seed Fig. 3)")
+            written.append(save_figure(fig, out / f"fig3_corridor_n{n}.png"))
+        panels = []
+        for s in ("rgbd", "no_rgbd"):
+            by_n = {}
+            for n in sorted(placements_done):
+                m = landmarks_met_along(context["scenarios"][s], _placement_xy(context, s, n),
+                                        env=env)
+                by_n[n] = zeta(m, n, FIG4_MISS_PROB)
+            panels.append((f"({'a' if s == 'rgbd' else 'b'}) {_LABELS[s]}", by_n))
+        fig = plot_zeta_boxplot(panels, miss_prob=FIG4_MISS_PROB, confidence=FIG4_CONFIDENCE,
+                                title="Probability of n consecutive missed landmarks over the "
+                                      "corridor paths (seed Fig. 4), optimal placements")
+        written.append(save_figure(fig, out / "fig4_zeta_boxplot.png"))
+    else:
+        fig = plot_environment(env, n_trajectories=None,
+                               title=f"{name}: {len(env.trajectories)} room-to-room "
+                                     f"trajectories (seed Fig. 5a)")
+        written.append(save_figure(fig, out / "fig5_willow_trajectories.png"))
+        if 1 in placements_done:
+            fig = plot_placements(env, both(1), n_trajectories=0,
+                                  title=f"{name}: optimal placements, n = 1, no missed "
+                                        f"detections (seed Fig. 5b)")
+            written.append(save_figure(fig, out / "fig5_willow_n1.png"))
+        found = []
+        for s in ("no_rgbd", "rgbd"):
+            res = search_cover_factor(context["scenarios"][s], context["coverages"][s],
+                                      miss_prob=FIG4_MISS_PROB, confidence=FIG4_CONFIDENCE,
+                                      time_limit=context["time_limit_s"], seed=context["seed"],
+                                      env=env, n_max=10)
+            sel = res.outcome.placement.selected
+            xy = context["coverages"][s].candidates[np.asarray(sel, dtype=int)]
+            n_txt = res.result.n if res.result.n is not None else f">{10}"
+            found.append((f"{_LABELS[s]}, n = {n_txt}", xy, _COLOURS[s]))
+            context.setdefault("cover_search", {})[s] = res
+        fig = plot_placements(env, found, n_trajectories=0,
+                              title=f"{name}: placements for miss probability "
+                                    f"{FIG4_MISS_PROB} and success {FIG4_CONFIDENCE} "
+                                    f"(seed Fig. 5c; n from the search)")
+        written.append(save_figure(fig, out / "fig5_willow_n5.png"))
+    return written

@@ -1,0 +1,168 @@
+"""Calibrate the two free numbers of DESIGN.md on Table III's n = 1 cells.
+
+1. Without RGB-D: the uncertainty bound ``xi_m`` (the seed's Table II value is lost) such
+   that the seed's greedy places the paper's 12 landmarks in the corridor.
+2. With RGB-D, keeping that ``xi_m``: the depth range ``rgbd.far_m`` up to which walls are
+   measured, such that greedy places the paper's 4 landmarks.
+
+Greedy counts are not monotone in either parameter, so each is a grid scan followed by a
+finer scan; the value reported is the middle of the widest run of grid values that give the
+paper's count (values near the edge of a run would make the count fragile). Every other cell
+of Tables III and IV is then a prediction. ``--write`` stores the values in the built-in
+scenarios (``lpopt/scenarios/corridor.toml`` and ``willow.toml``: same hardware).
+
+Usage::
+
+    python experiments/calibrate.py [--write]
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from lpopt.coverage import build_coverage
+from lpopt.pipeline import place_on_coverage, with_sensors
+from lpopt.reproduce import paper_counts
+from lpopt.scenario import build_environment, load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO_FILES = [ROOT / "lpopt" / "scenarios" / "corridor.toml",
+                  ROOT / "lpopt" / "scenarios" / "willow.toml"]
+
+
+def greedy_count(scenario, env) -> int:
+    cov = build_coverage(scenario, env=env, workers=2, show_progress=False)
+    sel = place_on_coverage(cov, cover_n=1, method="greedy").placement.selected
+    return len(sel)
+
+
+def calibrate(count_at, target: int, lo: float, hi: float, step: float, log,
+              refine: int = 5) -> tuple[float, float, float]:
+    """The middle of the widest run of parameter values whose greedy count is ``target``.
+
+    Greedy counts are not monotone in the parameter (a small change of the clauses can
+    change a greedy pick), so a bisection can land on an isolated value. Instead: a scan on
+    a grid of ``step``, then a scan ``refine`` times finer around the best run (or around the
+    crossing of the target when the coarse grid misses it).
+
+    Returns
+    -------
+    value, run_lo, run_hi : float
+    """
+    seen: dict[float, int] = {}
+
+    def c(x):
+        x = round(x, 6)
+        if x not in seen:
+            t0 = time.perf_counter()
+            seen[x] = count_at(x)
+            log(f"  {x:.4f} -> greedy {seen[x]}  ({time.perf_counter() - t0:.1f} s)")
+        return seen[x]
+
+    def runs(xs):
+        out, cur = [], []
+        for x in xs:
+            if c(x) == target:
+                cur.append(x)
+            elif cur:
+                out.append(cur)
+                cur = []
+        if cur:
+            out.append(cur)
+        return out
+
+    coarse = list(np.round(np.arange(lo, hi + step / 2, step), 6))
+    found = runs(coarse)
+    if found:
+        best = max(found, key=len)
+        a, b = best[0] - step, best[-1] + step
+    else:
+        # no grid value hits the target: refine between the neighbours that straddle it
+        pairs = [(x, y) for x, y in zip(coarse, coarse[1:])
+                 if (c(x) - target) * (c(y) - target) < 0]
+        if not pairs:
+            raise SystemExit(f"greedy never reaches {target} on [{lo}, {hi}]: "
+                             f"{ {x: c(x) for x in coarse} }")
+        a, b = pairs[0]
+    fine = list(np.round(np.arange(max(a, lo), min(b, hi) + step / refine / 2,
+                                   step / refine), 6))
+    found = runs(fine)
+    if not found:
+        raise SystemExit(f"greedy never reaches {target} near [{a}, {b}]")
+    best = max(found, key=len)
+    return 0.5 * (best[0] + best[-1]), best[0], best[-1]
+
+
+def _set_key(path: Path, section: str, key: str, value: float) -> None:
+    """Set ``key = value`` in ``[section]`` of a TOML file, adding either when missing."""
+    lines = path.read_text().splitlines()
+    entry = f"{key} = {value:.4g}  # calibrated by experiments/calibrate.py"
+    current, sec_end, done = None, None, False
+    for i, line in enumerate(lines):
+        head = re.match(r"^\s*\[([^\]]+)\]", line)
+        if head:
+            if current == section:
+                sec_end = i
+            current = head.group(1).strip()
+            continue
+        if current == section and re.match(rf"^\s*{re.escape(key)}\s*=", line):
+            lines[i] = entry
+            done = True
+    if not done:
+        if current == section and sec_end is None:
+            sec_end = len(lines)
+        if sec_end is not None:
+            lines.insert(sec_end, entry)
+        else:
+            lines += ["", f"[{section}]", entry]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--write", action="store_true", help="store the values in the built-ins")
+    args = ap.parse_args(argv)
+
+    def log(msg):
+        print(msg, file=sys.stderr, flush=True)
+
+    paper = paper_counts()
+    target = {s: int(paper[(paper.table == "III") & (paper.sensors == s)
+                           & (paper.cover_n == 1)].landmarks.iloc[0])
+              for s in ("no_rgbd", "rgbd")}
+    base = load_scenario("corridor")
+    env = build_environment(base)
+
+    log(f"step 1: xi_m for greedy = {target['no_rgbd']} without RGB-D")
+    no = with_sensors(base, False)
+    xi, a, b = calibrate(lambda x: greedy_count(no.replace(placement={"xi_m": x}), env),
+                         target["no_rgbd"], 0.30, 0.60, 0.02, log)
+    xi = round(xi, 4)
+    log(f"  greedy = {target['no_rgbd']} for xi_m in [{a:.4f}, {b:.4f}] -> xi_m = {xi}")
+
+    log(f"step 2: rgbd.far_m for greedy = {target['rgbd']} with RGB-D, xi_m = {xi}")
+    yes = with_sensors(base, True).replace(placement={"xi_m": xi})
+    lo_far = float(yes.rgbd.near_m) + 0.5
+    far, a2, b2 = calibrate(lambda f: greedy_count(yes.replace(rgbd={"far_m": f}), env),
+                            target["rgbd"], lo_far, 6.0, 0.25, log)
+    far = round(far, 3)
+    log(f"  greedy = {target['rgbd']} for far_m in [{a2:.3f}, {b2:.3f}] -> far_m = {far}")
+
+    print(f"xi_m = {xi}   (greedy {target['no_rgbd']} on [{a:.4f}, {b:.4f}])")
+    print(f"rgbd.far_m = {far}   (greedy {target['rgbd']} on [{a2:.3f}, {b2:.3f}])")
+    if args.write:
+        for path in SCENARIO_FILES:
+            _set_key(path, "placement", "xi_m", xi)
+            _set_key(path, "rgbd", "far_m", far)
+            log(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,51 @@
+"""``lpopt reproduce {table3,table4,all}``: the seed's tables, gaps and figures."""
+
+from __future__ import annotations
+
+import time
+
+import click
+
+from . import emit_json, main
+from .._io import set_quiet
+
+
+@main.command("reproduce")
+@click.argument("what", type=click.Choice(["table3", "table4", "all"]))
+@click.option("--out", "out_dir", default="results", show_default=True,
+              type=click.Path(file_okay=False), help="Folder for the CSV, LaTeX and PNG files.")
+@click.option("--workers", default=2, show_default=True, type=click.IntRange(min=1),
+              help="Processes for clause generation.")
+@click.option("--time-limit", "time_limit_s", default=60.0, show_default=True,
+              type=click.FloatRange(min=0, min_open=True),
+              help="Time limit of each exact solve [s].")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of every solver.")
+@click.option("--no-cache", is_flag=True, help="Rebuild every coverage matrix.")
+@click.option("--no-figures", is_flag=True, help="Tables only.")
+@click.option("--json", "as_json", is_flag=True,
+              help="Print one JSON object (files and timings).")
+def reproduce_cmd(what, out_dir, workers, time_limit_s, seed, no_cache, no_figures, as_json):
+    """Recompute the seed's Table III (corridor) and/or Table IV (Willow) with exact optima."""
+    from ..reproduce import make_figures, run_table, write_table
+
+    set_quiet(as_json)
+    tables = ["table3", "table4"] if what == "all" else [what]
+    report = {}
+    for table in tables:
+        t0 = time.perf_counter()
+        df, ctx = run_table(table, workers=workers, use_cache=not no_cache,
+                            time_limit_s=time_limit_s, seed=seed, show_progress=not as_json)
+        files = write_table(df, ctx, out_dir)
+        if not no_figures:
+            files += make_figures(ctx, out_dir)
+        elapsed = time.perf_counter() - t0
+        report[table] = {"files": [str(f) for f in files], "runtime_s": round(elapsed, 2),
+                         "all_optimal": bool((df["ilp_status"] == "OPTIMAL").all())}
+        if not as_json:
+            cols = ["sensors", "cover_n", "paper", "greedy", "greedy_prune", "lp_round", "ilp",
+                    "ilp_status", "lp_bound", "gap_greedy_pct"]
+            click.echo(f"{table} ({ctx['base'].name}) in {elapsed:.1f} s")
+            click.echo(df[cols].to_string(index=False))
+            click.echo("wrote " + ", ".join(str(f) for f in files))
+    if as_json:
+        emit_json(report)
