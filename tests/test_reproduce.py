@@ -1,0 +1,95 @@
+"""The table harness on a small corridor, its files, and the solver-comparison notebook."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from lpopt.pipeline import with_sensors
+from lpopt.problem import check_feasible
+from lpopt.reproduce import COLUMNS, make_figures, paper_counts, run_table, write_table
+from lpopt.scenario import load_scenario
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@pytest.fixture(scope="module")
+def small_table(tmp_path_factory):
+    out = tmp_path_factory.mktemp("results")
+    scen = load_scenario("corridor").replace(floorplan={"length_m": 25.0},
+                                             trajectories={"count": 10},
+                                             placement={"xi_m": 0.2}, rgbd={"far_m": 3.5})
+    df, ctx = run_table("table3", scenario=scen, cover_factors=(1, 2, 5), workers=1,
+                        cache_dir=out / "cache", time_limit_s=30, show_progress=False)
+    files = write_table(df, ctx, out) + make_figures(ctx, out)
+    return df, ctx, files, out
+
+
+def test_table_columns_and_ordering(small_table):
+    df, ctx, files, out = small_table
+    assert list(df.columns) == COLUMNS
+    assert len(df) == 6
+    assert (df.ilp_status == "OPTIMAL").all()
+    for m in ("greedy", "greedy_prune", "lp_round"):
+        assert (df[m] >= df.ilp).all()
+    assert (df.lp_bound <= df.ilp + 1e-6).all()
+    expect = 100 * (df.greedy - df.ilp) / df.ilp
+    np.testing.assert_allclose(df.gap_greedy_pct, expect.round(2))
+    # the paper column is the seed's Table III
+    paper = paper_counts()
+    p1 = paper[(paper.table == "III") & (paper.sensors == "no_rgbd") & (paper.cover_n == 1)]
+    assert df[(df.sensors == "no_rgbd") & (df.cover_n == 1)].paper.iloc[0] == p1.landmarks.iloc[0]
+
+
+def test_every_placement_in_the_table_is_feasible(small_table):
+    df, ctx, files, out = small_table
+    for (sensors, n, col), sel in ctx["placements"].items():
+        prob, _ = ctx["coverages"][sensors].problem.with_cover(n)
+        assert check_feasible(prob, sel).ok, (sensors, n, col)
+        row = df[(df.sensors == sensors) & (df.cover_n == n)].iloc[0]
+        assert row[col] == len(sel)
+
+
+def test_files_written(small_table):
+    df, ctx, files, out = small_table
+    names = {p.name for p in files}
+    assert {"table3.csv", "table3.tex", "table3.meta.json", "fig3_corridor_n1.png",
+            "fig3_corridor_n5.png", "fig4_zeta_boxplot.png"} <= names
+    back = pd.read_csv(out / "table3.csv")
+    assert back.ilp.tolist() == df.ilp.tolist()
+    tex = (out / "table3.tex").read_text()
+    assert r"\begin{tabular}" in tex and "optimum" in tex
+    import json
+
+    meta = json.loads((out / "table3.meta.json").read_text())
+    assert meta["seed"] == 0 and set(meta["scenarios"]) == {"no_rgbd", "rgbd"}
+    assert meta["scenarios"]["rgbd"]["rgbd"]["enabled"] is True
+
+
+def test_second_run_reads_the_cache(small_table):
+    df, ctx, files, out = small_table
+    scen = ctx["base"]
+    df2, ctx2 = run_table("table3", scenario=scen, cover_factors=(1,), workers=1,
+                          cache_dir=out / "cache", show_progress=False)
+    assert len(list((out / "cache").glob("*.npz"))) == 2
+    first = df[df.cover_n == 1].reset_index(drop=True)
+    assert df2.ilp.tolist() == first.ilp.tolist()
+
+
+def test_notebook_runs_headless(small_table):
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    df, ctx, files, out = small_table
+    nb = nbformat.read(os.path.join(ROOT, "experiments", "notebooks",
+                                    "solver_comparison.ipynb"), as_version=4)
+    os.environ["LPOPT_RESULTS_DIR"] = str(out)
+    try:
+        nbclient.NotebookClient(nb, timeout=300, kernel_name="python3",
+                                resources={"metadata": {"path": str(out)}}).execute()
+    finally:
+        os.environ.pop("LPOPT_RESULTS_DIR", None)
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
+    assert not [o for o in outputs if o.get("output_type") == "error"]
