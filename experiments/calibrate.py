@@ -54,6 +54,9 @@ def calibrate(count_at, target: int, lo: float, hi: float, step: float, log,
     Returns
     -------
     value, run_lo, run_hi : float
+    count : int
+        The greedy count on that run: ``target``, or the closest count when greedy jumps
+        over the target for every value tried.
     """
     seen: dict[float, int] = {}
 
@@ -65,10 +68,10 @@ def calibrate(count_at, target: int, lo: float, hi: float, step: float, log,
             log(f"  {x:.4f} -> greedy {seen[x]}  ({time.perf_counter() - t0:.1f} s)")
         return seen[x]
 
-    def runs(xs):
+    def runs(xs, value=target):
         out, cur = [], []
         for x in xs:
-            if c(x) == target:
+            if c(x) == value:
                 cur.append(x)
             elif cur:
                 out.append(cur)
@@ -78,7 +81,7 @@ def calibrate(count_at, target: int, lo: float, hi: float, step: float, log,
         return out
 
     coarse = list(np.round(np.arange(lo, hi + step / 2, step), 6))
-    found = runs(coarse)
+    found = runs(coarse, target)
     if found:
         best = max(found, key=len)
         a, b = best[0] - step, best[-1] + step
@@ -86,17 +89,25 @@ def calibrate(count_at, target: int, lo: float, hi: float, step: float, log,
         # no grid value hits the target: refine between the neighbours that straddle it
         pairs = [(x, y) for x, y in zip(coarse, coarse[1:])
                  if (c(x) - target) * (c(y) - target) < 0]
-        if not pairs:
-            raise SystemExit(f"greedy never reaches {target} on [{lo}, {hi}]: "
-                             f"{ {x: c(x) for x in coarse} }")
-        a, b = pairs[0]
+        a, b = pairs[0] if pairs else (lo, hi)
     fine = list(np.round(np.arange(max(a, lo), min(b, hi) + step / refine / 2,
                                    step / refine), 6))
-    found = runs(fine)
+    found = runs(fine, target)
     if not found:
-        raise SystemExit(f"greedy never reaches {target} near [{a}, {b}]")
+        # The count jumps over the target: take the count closest to it (the smaller on a
+        # tie) and its widest run over every value evaluated, and say so.
+        xs = sorted(seen)
+        closest = min(set(seen.values()), key=lambda v: (abs(v - target), v))
+        found = runs(xs, closest)
+        jumps = [(x, y) for x, y in zip(xs, xs[1:])
+                 if (seen[x] - target) * (seen[y] - target) < 0]
+        where = ", ".join(f"{seen[x]} at {x:g} -> {seen[y]} at {y:g}" for x, y in jumps)
+        log(f"  greedy never equals {target} (it jumps over it: {where}); using the closest "
+            f"count, {closest}")
+        best = max(found, key=lambda r: r[-1] - r[0])
+        return 0.5 * (best[0] + best[-1]), best[0], best[-1], closest
     best = max(found, key=len)
-    return 0.5 * (best[0] + best[-1]), best[0], best[-1]
+    return 0.5 * (best[0] + best[-1]), best[0], best[-1], target
 
 
 def _set_key(path: Path, section: str, key: str, value: float) -> None:
@@ -127,6 +138,8 @@ def _set_key(path: Path, section: str, key: str, value: float) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--write", action="store_true", help="store the values in the built-ins")
+    ap.add_argument("--xi", type=float, default=None,
+                    help="skip step 1 and use this xi_m (a value step 1 printed before)")
     args = ap.parse_args(argv)
 
     def log(msg):
@@ -141,21 +154,26 @@ def main(argv=None) -> int:
 
     log(f"step 1: xi_m for greedy = {target['no_rgbd']} without RGB-D")
     no = with_sensors(base, False)
-    xi, a, b = calibrate(lambda x: greedy_count(no.replace(placement={"xi_m": x}), env),
-                         target["no_rgbd"], 0.30, 0.60, 0.02, log)
-    xi = round(xi, 4)
-    log(f"  greedy = {target['no_rgbd']} for xi_m in [{a:.4f}, {b:.4f}] -> xi_m = {xi}")
+    if args.xi is None:
+        xi, a, b, got = calibrate(lambda x: greedy_count(no.replace(placement={"xi_m": x}), env),
+                                  target["no_rgbd"], 0.30, 0.60, 0.02, log)
+        xi = round(xi, 4)
+    else:
+        xi = a = b = args.xi
+        got = greedy_count(no.replace(placement={"xi_m": xi}), env)
+    log(f"  greedy = {got} for xi_m in [{a:.4f}, {b:.4f}] -> xi_m = {xi}")
 
     log(f"step 2: rgbd.far_m for greedy = {target['rgbd']} with RGB-D, xi_m = {xi}")
     yes = with_sensors(base, True).replace(placement={"xi_m": xi})
     lo_far = float(yes.rgbd.near_m) + 0.5
-    far, a2, b2 = calibrate(lambda f: greedy_count(yes.replace(rgbd={"far_m": f}), env),
-                            target["rgbd"], lo_far, 6.0, 0.25, log)
+    far, a2, b2, got2 = calibrate(lambda f: greedy_count(yes.replace(rgbd={"far_m": f}), env),
+                                  target["rgbd"], lo_far, 6.0, 0.25, log)
     far = round(far, 3)
-    log(f"  greedy = {target['rgbd']} for far_m in [{a2:.3f}, {b2:.3f}] -> far_m = {far}")
+    log(f"  greedy = {got2} for far_m in [{a2:.3f}, {b2:.3f}] -> far_m = {far}")
 
-    print(f"xi_m = {xi}   (greedy {target['no_rgbd']} on [{a:.4f}, {b:.4f}])")
-    print(f"rgbd.far_m = {far}   (greedy {target['rgbd']} on [{a2:.3f}, {b2:.3f}])")
+    print(f"xi_m = {xi}   (greedy {got}, paper {target['no_rgbd']}, on [{a:.4f}, {b:.4f}])")
+    print(f"rgbd.far_m = {far}   (greedy {got2}, paper {target['rgbd']}, "
+          f"on [{a2:.3f}, {b2:.3f}])")
     if args.write:
         for path in SCENARIO_FILES:
             _set_key(path, "placement", "xi_m", xi)
