@@ -261,7 +261,7 @@ def make_figures(context, out_dir) -> list[Path]:
             if n not in placements_done:
                 continue
             fig = plot_placements(env, both(n), n_trajectories=0,
-                                  title=f"Corridor {name}: optimal placements for cover factor "
+                                  title=f"{name}: optimal placements for cover factor "
                                         f"n = {n} (seed Fig. 3)")
             written.append(save_figure(fig, out / f"fig3_corridor_n{n}.png"))
         panels = []

@@ -1,0 +1,75 @@
+"""Check exact placements by simulation and measure the slack of the clause model.
+
+For every scenario and sensor configuration: the ``highs`` placement at cover factor 1 is
+run through the full EKF (:func:`lpopt.verify.verify_placement`); then each landmark is
+removed in turn and the EKF run again. A removal that makes some trajectory exceed xi shows
+the landmark is needed by the full EKF too; the other removals are the slack of the clause
+model (clauses assume a reset at every start, DESIGN.md). Also reports the mean distance of
+the placed landmarks from the nearest wall. Writes ``results/verify_placements.csv``.
+
+Usage::
+
+    python experiments/verify_placements.py [--scenarios corridor willow] [--out ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from lpopt._io import atomic_path
+from lpopt.pipeline import coverage_for, place_on_coverage, with_sensors
+from lpopt.scenario import build_environment, load_scenario
+from lpopt.verify import verify_placement
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenarios", nargs="+", default=["corridor", "willow"])
+    ap.add_argument("--cover", type=int, default=1)
+    ap.add_argument("--out", default=str(ROOT / "results" / "verify_placements.csv"))
+    args = ap.parse_args(argv)
+    rows = []
+    for name in args.scenarios:
+        base = load_scenario(name)
+        env = build_environment(base)
+        for rgbd in (False, True):
+            scen = with_sensors(base, rgbd)
+            cov = coverage_for(scen, env=env, workers=2, show_progress=False)
+            sel = place_on_coverage(cov, cover_n=args.cover, method="highs").placement.selected
+            xy = cov.candidates[sel]
+            t0 = time.perf_counter()
+            full = verify_placement(scen, xy, env=env, show_progress=False)
+            needed = 0
+            for i in range(len(xy)):
+                res = verify_placement(scen, np.delete(xy, i, axis=0), env=env,
+                                       show_progress=False)
+                needed += res.n_violating > 0
+            wall_d = env.plan.clearance(xy) if len(xy) else np.zeros(0)
+            row = dict(scenario=name, sensors="rgbd" if rgbd else "no_rgbd",
+                       cover_n=args.cover, n_landmarks=len(xy), xi_m=scen.placement.xi_m,
+                       max_uncertainty_m=round(full.max_uncertainty_m, 5),
+                       n_violating=full.n_violating,
+                       removals_violating=int(needed),
+                       removals_slack=int(len(xy) - needed),
+                       mean_wall_distance_m=round(float(np.mean(wall_d)), 3) if len(xy) else None,
+                       n_trajectories=len(full.trajectories),
+                       verify_s=round(time.perf_counter() - t0, 2))
+            rows.append(row)
+            print(row, file=sys.stderr, flush=True)
+    df = pd.DataFrame(rows)
+    with atomic_path(args.out) as tmp:
+        df.to_csv(tmp, index=False)
+    print(df.to_string(index=False))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
