@@ -81,15 +81,18 @@ def test_bad_inputs():
 
 def test_sda_polygon_geometry():
     cam = CameraConfig(mount_x_m=0.1)
-    poly = sda_polygon((1.0, 2.0, math.pi / 2), cam)
-    tb = math.tan(math.radians(30))
-    want = Polygon([(1 + 0.3 * tb, 2.4), (1 + 1.7 * tb, 3.8), (1 - 1.7 * tb, 3.8),
-                    (1 - 0.3 * tb, 2.4)])
-    assert poly.symmetric_difference(want).area < 1e-12
+    poly = sda_polygon((1.0, 2.0, math.pi / 2), cam, n_arc=512)
+    beta = math.radians(30)
+    # annular sector area beta (R^2 - r^2), apex at (1, 2.1), pointing along +y
+    assert poly.area == pytest.approx(beta * (1.7 ** 2 - 0.3 ** 2), rel=1e-4)
+    for d, b, inside in ((1.0, 0.0, True), (1.69, 0.5, True), (1.71, 0.0, False),
+                         (0.29, 0.0, False), (1.0, 0.54, False), (0.31, -0.5, True)):
+        x, y = 1.0 - d * math.sin(b), 2.1 + d * math.cos(b)
+        assert poly.contains(shapely.Point(x, y)) == inside, (d, b)
 
 
 def _coverage_failures(plan, cands, camera, placeable, n_poses, seed):
-    """Independent check: SDA trapezoids by hand, candidate-in-SDA and line of sight by shapely.
+    """Independent check: SDA sectors by hand, candidate-in-SDA exactly, line of sight by shapely.
 
     Returns (number of poses whose SDA lies in the placeable area, number of those poses that
     see no candidate).
@@ -99,20 +102,31 @@ def _coverage_failures(plan, cands, camera, placeable, n_poses, seed):
     pts = rng.uniform([x0, y0], [x1, y1], size=(n_poses * 4, 2))
     pts = pts[plan.contains(pts)][:n_poses]
     theta = rng.uniform(-math.pi, math.pi, size=len(pts))
-    tb = math.tan(math.radians(camera.half_angle_deg))
-    r, R = camera.near_m + camera.mount_x_m, camera.far_m + camera.mount_x_m
+    beta = math.radians(camera.half_angle_deg)
     fwd = np.column_stack([np.cos(theta), np.sin(theta)])
-    left = np.column_stack([-np.sin(theta), np.cos(theta)])
     apex = pts + camera.mount_x_m * fwd
-    corners = [pts + d * fwd + s * (d - camera.mount_x_m) * tb * left
-               for d, s in ((r, -1), (R, -1), (R, 1), (r, 1))]
-    rings = np.stack(corners, axis=1)
+    # annular sector with outer chords pushed out so the ring contains the exact sector
+    # (the SDA must lie in the placeable area: a ring inside it would be optimistic)
+    n_arc = 64
+    phi = np.linspace(-beta, beta, n_arc + 1)
+    far = camera.far_m / math.cos(beta / n_arc)
+    local = np.vstack([far * np.column_stack([np.cos(phi), np.sin(phi)]),
+                       camera.near_m * np.column_stack([np.cos(phi[::-1]), np.sin(phi[::-1])])])
+    c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
+    rings = np.stack([apex[:, None, 0] + c * local[:, 0] - s * local[:, 1],
+                      apex[:, None, 1] + s * local[:, 0] + c * local[:, 1]], axis=-1)
     sdas = shapely.polygons(rings)
     shapely.prepare(placeable)
     ok = shapely.contains(placeable, sdas)
     sdas, apex = sdas[ok], apex[ok]
+    theta = theta[ok]
     tree = shapely.STRtree(shapely.points(cands))
-    pose_i, cand_i = tree.query(sdas, predicate="contains")
+    pose_i, cand_i = tree.query(sdas, predicate="intersects")
+    rel = cands[cand_i] - apex[pose_i]
+    d = np.hypot(rel[:, 0], rel[:, 1])
+    bearing = np.angle(np.exp(1j * (np.arctan2(rel[:, 1], rel[:, 0]) - theta[pose_i])))
+    exact = (d >= camera.near_m) & (d <= camera.far_m) & (np.abs(bearing) <= beta)
+    pose_i, cand_i = pose_i[exact], cand_i[exact]
     sight = shapely.linestrings(np.stack([apex[pose_i], cands[cand_i]], axis=1))
     wall_tree = shapely.STRtree(shapely.linestrings(plan.walls))
     blocked_line, _ = wall_tree.query(sight, predicate="intersects")

@@ -20,16 +20,16 @@ from ..config import CameraConfig
 from ..errors import InputError
 from .floorplan import FloorPlan
 
-__all__ = ["sda_inscribed_radius", "sda_polygon", "sda_polygons", "grid_spacing",
-           "candidate_grid"]
+__all__ = ["sda_inscribed_radius", "sector_rings", "sda_polygon", "sda_polygons",
+           "grid_spacing", "candidate_grid"]
 
 
 def sda_inscribed_radius(near_m: float, far_m: float, half_angle_deg: float) -> tuple[float, float]:
     """Largest disc inside the detection area: radius rho* and centre distance from the apex.
 
-    The SDA is the trapezoid between the rays at +-beta from the camera axis and the lines
-    at distance ``near_m`` and ``far_m`` along it (for a truncated cone with arc ends the
-    answer is the same, because the disc centre lies on the axis). A disc centred at
+    The SDA is the annular sector between the rays at +-beta from the camera axis and the
+    arcs at distance ``near_m`` and ``far_m`` from the apex (a trapezoid with straight ends
+    at those distances gives the same answer, because the disc centre lies on the axis). A disc centred at
     distance c on the axis has room ``min(c sin(beta), far - c, c - near)``; the function is
     concave and piecewise linear in c, so its maximum is at a breakpoint.
 
@@ -67,35 +67,62 @@ def grid_spacing(camera: CameraConfig, grid: str = "square") -> float:
     raise InputError(f"grid must be 'square' or 'hex', got {grid!r}")
 
 
-def sda_polygons(poses, camera: CameraConfig) -> np.ndarray:
-    """Detection-area trapezoids of many poses.
+def sector_rings(poses, near_m: float, far_m: float, half_angle_rad: float,
+                 mount_x_m: float = 0.0, *, n_arc: int = 32) -> np.ndarray:
+    """Polygon rings of detection areas: annular sectors, one per pose.
+
+    The detection area of a sensor (DESIGN.md: a truncated cone) is the annular sector
+    ``near_m <= d <= far_m``, ``|bearing| <= half_angle_rad`` around the apex, which lies
+    ``mount_x_m`` ahead of the pose along its heading. Each arc is replaced by ``n_arc``
+    chords, so the ring lies inside the exact sector (the far arc's chords cut at most
+    ``far_m (1 - cos(half_angle / n_arc))``, 0.2 mm for the floor camera's defaults).
 
     Parameters
     ----------
     poses : array_like, shape (N, 3)
-        ``(x, y, theta)`` of the rear-axle midpoint [m, m, rad]; the apex is offset forward by
-        ``camera.mount_x_m``.
-    camera : CameraConfig
+        ``(x, y, theta)`` of the reference point [m, m, rad].
+    near_m, far_m : float
+        Distances from the apex [m].
+    half_angle_rad : float
+        Half-aperture [rad].
+    mount_x_m : float
+        Forward offset of the apex [m].
+    n_arc : int
+        Chords per arc.
 
     Returns
     -------
-    np.ndarray, shape (N, 4, 2)
-        Corners in counter-clockwise order: near-right, far-right, far-left, near-left [m].
+    np.ndarray, shape (N, 2 (n_arc + 1), 2), or (N, n_arc + 2, 2) when ``near_m == 0``
+        Counter-clockwise ring vertices (far arc, then near arc back) [m].
     """
     poses = np.asarray(poses, dtype=float).reshape(-1, 3)
-    tb = math.tan(math.radians(camera.half_angle_deg))
-    r, R = camera.near_m, camera.far_m
-    local = np.array([[r, -r * tb], [R, -R * tb], [R, R * tb], [r, r * tb]])
-    local[:, 0] += camera.mount_x_m
+    phi = np.linspace(-half_angle_rad, half_angle_rad, n_arc + 1)
+    local = far_m * np.column_stack([np.cos(phi), np.sin(phi)])
+    if near_m > 0:
+        local = np.vstack([local, near_m * np.column_stack([np.cos(phi[::-1]),
+                                                            np.sin(phi[::-1])])])
+    else:
+        local = np.vstack([local, [[0.0, 0.0]]])
+    local[:, 0] += mount_x_m
     c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
     x = poses[:, None, 0] + c[:, None] * local[None, :, 0] - s[:, None] * local[None, :, 1]
     y = poses[:, None, 1] + s[:, None] * local[None, :, 0] + c[:, None] * local[None, :, 1]
     return np.stack([x, y], axis=-1)
 
 
-def sda_polygon(pose, camera: CameraConfig) -> Polygon:
-    """Detection-area trapezoid of one pose ``(x, y, theta)`` as a shapely polygon [m]."""
-    return Polygon(sda_polygons(np.asarray(pose, dtype=float)[None, :], camera)[0])
+def sda_polygons(poses, camera: CameraConfig, *, n_arc: int = 32) -> np.ndarray:
+    """Floor-camera detection areas of many poses as rings, shape (N, M, 2) [m].
+
+    See :func:`sector_rings`; the same shape :mod:`lpopt.sensors.visibility` tests against.
+    """
+    return sector_rings(poses, camera.near_m, camera.far_m, math.radians(camera.half_angle_deg),
+                        camera.mount_x_m, n_arc=n_arc)
+
+
+def sda_polygon(pose, camera: CameraConfig, *, n_arc: int = 32) -> Polygon:
+    """Floor-camera detection area of one pose ``(x, y, theta)`` as a shapely polygon [m]."""
+    return Polygon(sda_polygons(np.asarray(pose, dtype=float)[None, :], camera,
+                                n_arc=n_arc)[0])
 
 
 def candidate_grid(plan: FloorPlan, camera: CameraConfig, *, grid: str = "square",

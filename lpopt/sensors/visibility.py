@@ -5,7 +5,8 @@ Both detection areas (SDAs) are annular sectors in the robot frame: apex at the 
 (``mount_x_m`` ahead of the rear-axle midpoint on the robot axis, looking forward),
 distances ``near_m <= d <= far_m``, bearing ``|phi| <= half_angle``. DESIGN.md calls this a
 trapezoid; the annular sector is the exact truncated cone, and :func:`sda_polygon` returns
-it polygonised for plotting and geometric tests.
+it polygonised (:func:`lpopt.geometry.candidates.sector_rings`, the one definition the
+candidate grid and its guarantee test use too).
 
 The batch functions are compiled with numba (single thread; parallelism belongs to the
 caller's process pool) and use uniform grids over candidates and walls, so their cost is
@@ -22,6 +23,7 @@ import scipy.sparse
 import shapely
 
 from ..config import CameraConfig, RgbdConfig
+from ..geometry.candidates import sector_rings
 from ..errors import InputError
 
 __all__ = ["sda_polygon", "visible_candidates", "visible_walls"]
@@ -106,15 +108,8 @@ def sda_polygon(pose, near_m: float, far_m: float, half_angle_rad: float,
     if p.shape[0] < 3 or not np.all(np.isfinite(p[:3])):
         raise InputError(f"pose must be finite [x_m, y_m, theta_rad], got {pose!r}")
     _cone(near_m, far_m, half_angle_rad, "sda_polygon")
-    x, y, th = p[:3]
-    ax, ay = x + mount_x_m * math.cos(th), y + mount_x_m * math.sin(th)
-    phi = th + np.linspace(-half_angle_rad, half_angle_rad, n_arc + 1)
-    outer = np.column_stack([ax + far_m * np.cos(phi), ay + far_m * np.sin(phi)])
-    if near_m > 0:
-        inner = np.column_stack([ax + near_m * np.cos(phi[::-1]), ay + near_m * np.sin(phi[::-1])])
-    else:
-        inner = np.array([[ax, ay]])
-    return shapely.Polygon(np.vstack([outer, inner]))
+    return shapely.Polygon(sector_rings(p[None, :3], near_m, far_m, half_angle_rad, mount_x_m,
+                                        n_arc=n_arc)[0])
 
 
 # --------------------------------------------------------------------------- grids
