@@ -153,6 +153,8 @@ def run_table(table: str, *, scenario=None, cover_factors=range(1, 8), workers: 
                 row["lp_bound"] = round(float(row["lp_bound"]), 4)
             rows.append(row)
     df = pd.DataFrame(rows, columns=COLUMNS)
+    for col in ("paper", "greedy", "greedy_prune", "lp_round", "ilp"):
+        df[col] = df[col].astype("Int64")  # counts stay integers next to missing cells
     context = {"spec": spec, "base": base, "env": env, "env_s": env_s, "scenarios": scenarios,
                "coverages": coverages, "placements": placements, "seed": seed,
                "time_limit_s": time_limit_s}
