@@ -62,11 +62,11 @@ def progress_enabled() -> bool:
     return not _QUIET and sys.stderr.isatty()
 
 
-def progress(iterable=None, **kwargs):
-    """A tqdm progress bar on stderr that is disabled when stderr is not a terminal."""
+def progress(iterable=None, *, enabled: bool = True, **kwargs):
+    """A tqdm progress bar on stderr, shown only when ``enabled``, on a terminal, not quiet."""
     from tqdm.auto import tqdm
 
-    kwargs.setdefault("disable", not progress_enabled())
+    kwargs["disable"] = not (enabled and progress_enabled())
     kwargs.setdefault("file", sys.stderr)
     kwargs.setdefault("leave", False)
     kwargs.setdefault("dynamic_ncols", True)

@@ -462,8 +462,7 @@ def build_coverage(scenario, *, env=None, workers: int = 1, reference: bool = Fa
     trajs = tuple(env.trajectories)
     n_traj = len(trajs)
     workers = min(workers, max(n_traj, 1), os.cpu_count() or 1)
-    bar = progress(total=n_traj, desc="clauses", unit="traj", disable=not show_progress or None) \
-        if show_progress else progress(total=n_traj, disable=True)
+    bar = progress(total=n_traj, desc="clauses", unit="traj", enabled=show_progress)
     results: list[TrajectoryClauses] = []
     try:
         if workers == 1:

@@ -123,7 +123,7 @@ def run_table(table: str, *, scenario=None, cover_factors=range(1, 8), workers: 
         coverage_s = time.perf_counter() - t0
         coverages[sensors] = cov
         for n in progress(list(cover_factors), desc=f"{table} {sensors}", unit="n",
-                          disable=None if show_progress else True):
+                          enabled=show_progress):
             row = {"scenario": base.name, "sensors": sensors, "cover_n": int(n),
                    "paper": paper.get((sensors, int(n))), "n_candidates": cov.n_candidates,
                    "n_clauses": cov.n_clauses, "coverage_s": round(coverage_s, 3),

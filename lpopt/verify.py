@@ -184,7 +184,7 @@ def verify_placement(scenario, landmarks_xy, *, env=None, miss_prob: float = 0.0
     xi = float(scenario.placement.xi_m)
     checks = []
     for traj in progress(env.trajectories, desc="verify", unit="traj",
-                         disable=None if show_progress else True):
+                         enabled=show_progress):
         states = trajectory_states(traj)
         K = states.shape[0]
         lin = linearise(states, traj.ts_s, scenario.robot, scenario.noise,

@@ -1,0 +1,149 @@
+"""``lpopt coverage / place / verify``: JSON contracts, quiet pipes, progress on a TTY, errors."""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import pty
+import struct
+import subprocess
+import sys
+import termios
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from lpopt.problem import check_feasible, load_problem
+
+SCEN = """name = "mini"
+[floorplan]
+kind = "corridor"
+width_m = 4.0
+length_m = 20.0
+[trajectories]
+kind = "straight"
+count = 8
+[placement]
+xi_m = 0.2
+[rgbd]
+far_m = 3.5
+"""
+
+
+def _lpopt(*args, env=None, stderr=subprocess.PIPE, cwd=None):
+    return subprocess.run([sys.executable, "-m", "lpopt.cli", *map(str, args)],
+                          stdout=subprocess.PIPE, stderr=stderr, text=True, env=env, cwd=cwd)
+
+
+@pytest.fixture(scope="module")
+def scenario(tmp_path_factory):
+    d = tmp_path_factory.mktemp("scen")
+    (d / "mini.toml").write_text(SCEN)
+    return d / "mini.toml"
+
+
+@pytest.fixture()
+def cache_env(tmp_path):
+    return {**os.environ, "LPOPT_CACHE_DIR": str(tmp_path / "cache")}
+
+
+def test_coverage_json_is_one_object_and_stderr_is_silent(scenario, tmp_path, cache_env):
+    out = tmp_path / "c.npz"
+    r = _lpopt("coverage", scenario, "--no-rgbd", "--out", out, "--json", env=cache_env)
+    assert r.returncode == 0, r.stderr
+    assert r.stderr == ""
+    d = json.loads(r.stdout)
+    assert set(d) >= {"n_trajectories", "n_candidates", "n_clauses_raw", "n_clauses", "nnz",
+                      "runtime_s"}
+    assert d["n_trajectories"] == 8 and d["n_clauses"] > 0
+    loaded = load_problem(out)
+    assert loaded.problem.n_rows == d["n_clauses"] and loaded.problem.nnz == d["nnz"]
+    # the npz goes straight into lpopt solve
+    s = _lpopt("solve", out, "--method", "highs", "--json", env=cache_env)
+    sol = json.loads(s.stdout)
+    assert sol["status"] == "OPTIMAL"
+    assert check_feasible(loaded.problem, sol["selected"]).ok
+
+
+def test_place_then_verify(scenario, tmp_path, cache_env):
+    csv = tmp_path / "p.csv"
+    r = _lpopt("place", scenario, "--rgbd", "--cover", 2, "--out", csv, "--json", env=cache_env)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    for k in ("method", "status", "objective", "lower_bound", "gap", "n_selected", "selected",
+              "runtime_s", "n_rows", "n_cols", "n_candidates", "n_clauses"):
+        assert k in d
+    df = pd.read_csv(csv)
+    assert list(df.columns) == ["candidate", "x_m", "y_m"] and len(df) == d["n_selected"]
+    meta = json.loads(Path(str(csv) + ".meta.json").read_text())
+    assert meta["cover_n"] == 2 and meta["scenario"]["name"] == "mini"
+    v = _lpopt("verify", scenario, csv, "--rgbd", "--json", env=cache_env)
+    assert v.returncode == 0, v.stderr
+    vd = json.loads(v.stdout)
+    assert vd["n_trajectories"] == 8 and vd["n_violating"] == 0
+    assert vd["max_uncertainty_m"] <= 0.2
+
+
+def test_place_with_miss_probability_searches_n(scenario, tmp_path, cache_env):
+    csv = tmp_path / "p.csv"
+    r = _lpopt("place", scenario, "--no-rgbd", "--miss-prob", 0.4, "--confidence", 0.95,
+               "--out", csv, "--json", env=cache_env)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["cover_search_status"] == "FOUND"
+    assert d["cover_n"] == d["cover_n_found"] >= 2
+    assert min(d["success_per_trajectory"]) > 0.95
+
+
+def test_progress_bar_on_a_terminal_only(scenario, tmp_path, cache_env):
+    master, slave = pty.openpty()
+    # a fresh pty is 0 columns wide, which tqdm honours by printing nothing; make it 100
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 30, 100, 0, 0))
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "lpopt.cli", "coverage", str(scenario),
+                                 "--out", str(tmp_path / "t.npz")], stdout=subprocess.PIPE,
+                                stderr=slave, env=cache_env, text=True)
+        os.close(slave)
+        chunks = []
+        while True:
+            try:
+                data = os.read(master, 4096)
+            except OSError:
+                break
+            if not data:
+                break
+            chunks.append(data)
+        proc.wait(timeout=300)
+    finally:
+        os.close(master)
+    tty_err = b"".join(chunks).decode(errors="replace")
+    assert proc.returncode == 0
+    assert "clauses" in tty_err and "traj" in tty_err  # tqdm's bar
+    piped = _lpopt("coverage", scenario, "--out", tmp_path / "u.npz", env=cache_env)
+    assert piped.returncode == 0 and piped.stderr == ""
+
+
+@pytest.mark.parametrize("args, match", [
+    (["coverage", "nope-scenario", "--out", "x.npz"], "nope-scenario"),
+    (["coverage", "{scen}", "--out", "x.txt"], ".npz"),
+    (["verify", "{scen}", "missing.csv"], "missing.csv"),
+    (["place", "{scen}", "--method", "magic", "--out", "x.csv"], "magic"),
+])
+def test_errors_are_one_line_without_partial_files(args, match, scenario, tmp_path, cache_env):
+    args = [a.replace("{scen}", str(scenario)) for a in args]
+    r = _lpopt(*args, env=cache_env, cwd=tmp_path)
+    assert r.returncode != 0
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and match in lines[0], r.stderr
+    assert "Traceback" not in r.stderr
+    assert not any(p.suffix in (".npz", ".csv") for p in tmp_path.iterdir())
+
+
+def test_verify_rejects_a_csv_without_coordinates(scenario, tmp_path, cache_env):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("a,b\n1,2\n")
+    r = _lpopt("verify", scenario, bad, env=cache_env)
+    assert r.returncode == 2 and "x_m" in r.stderr
