@@ -1,7 +1,8 @@
 """On-disk cache of coverage matrices, keyed by the scenario and the code that builds them.
 
 The key is a SHA-256 of the scenario's resolved parameters (``Scenario.to_dict()``, which
-includes the sensor choice and the content of any map file it names) and of the source of
+includes the sensor choice), of the content of every file it reads (floor plan, ROS map
+image, trajectory CSV) and of the source of
 every module that shapes the clauses (geometry, sensors, clause generation, config). Changing
 a parameter or that code gives a new key; stale entries are simply never read again.
 Entries are written atomically by :meth:`lpopt.coverage.CoverageResult.save`.
@@ -45,10 +46,35 @@ def code_version() -> str:
     return h.hexdigest()[:16]
 
 
+def _input_files(params: dict) -> list[Path]:
+    """Files a scenario reads: its floor plan and trajectory files, and a ROS map's image."""
+    files = []
+    for sec in ("floorplan", "trajectories"):
+        path = (params.get(sec) or {}).get("path")
+        if path:
+            files.append(Path(path))
+    for f in list(files):
+        if f.suffix.lower() in (".yaml", ".yml") and f.is_file():
+            import yaml
+
+            try:
+                image = (yaml.safe_load(f.read_text()) or {}).get("image")
+            except yaml.YAMLError:
+                image = None
+            if isinstance(image, str):
+                files.append(f.parent / image)
+    return files
+
+
 def scenario_key(scenario) -> str:
-    """Cache key of a scenario's coverage matrix."""
-    payload = json.dumps(scenario.to_dict(), sort_keys=True, default=str)
-    return hashlib.sha256((payload + code_version()).encode()).hexdigest()[:24]
+    """Cache key of a scenario's coverage matrix: parameters, input file contents, code."""
+    params = scenario.to_dict()
+    h = hashlib.sha256(json.dumps(params, sort_keys=True, default=str).encode())
+    for f in _input_files(params):
+        h.update(str(f).encode())
+        h.update(f.read_bytes() if f.is_file() else b"<missing>")
+    h.update(code_version().encode())
+    return h.hexdigest()[:24]
 
 
 def coverage_path(scenario, cache_dir=None) -> Path:

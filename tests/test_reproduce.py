@@ -93,3 +93,29 @@ def test_notebook_runs_headless(small_table):
         os.environ.pop("LPOPT_RESULTS_DIR", None)
     outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
     assert not [o for o in outputs if o.get("output_type") == "error"]
+
+
+def test_cache_key_follows_parameters_and_map_content(tmp_path):
+    import shutil
+
+    from lpopt.cache import coverage_path
+    from lpopt.scenario import _data_dir
+
+    a = load_scenario("corridor")
+    assert coverage_path(a, tmp_path) == coverage_path(load_scenario("corridor"), tmp_path)
+    assert coverage_path(a, tmp_path) != coverage_path(a.replace(placement={"xi_m": 0.5}),
+                                                       tmp_path)
+    assert coverage_path(a, tmp_path) != coverage_path(with_sensors(a, not a.rgbd.enabled),
+                                                       tmp_path)
+    # a ROS map scenario: editing the image changes the key
+    for f in ("willow-2010-02-18-0.10.yaml", "willow-2010-02-18-0.10.pgm"):
+        shutil.copy(_data_dir() / f, tmp_path / f)
+    toml = tmp_path / "w.toml"
+    toml.write_text('name = "w"\n[floorplan]\nkind = "ros_map"\n'
+                    'path = "willow-2010-02-18-0.10.yaml"\n')
+    before = coverage_path(load_scenario(toml), tmp_path)
+    pgm = tmp_path / "willow-2010-02-18-0.10.pgm"
+    data = bytearray(pgm.read_bytes())
+    data[-1] ^= 0xFF
+    pgm.write_bytes(bytes(data))
+    assert coverage_path(load_scenario(toml), tmp_path) != before
