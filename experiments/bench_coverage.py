@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from lpopt._io import atomic_path
+from lpopt._io import atomic_path, write_meta
 from lpopt.coverage import (build_coverage, setup_from_environment, trajectory_clauses,
                             trajectory_clauses_reference, trajectory_states)
 from lpopt.pipeline import with_sensors
@@ -54,9 +54,10 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "results" / "bench_coverage.csv"))
     args = ap.parse_args(argv)
 
-    rows = []
+    rows, scenarios = [], {}
     for name in args.scenarios:
         base = load_scenario(name)
+        scenarios[name] = base.to_dict()
         t0 = time.perf_counter()
         env = build_environment(base)
         env_s = time.perf_counter() - t0
@@ -96,6 +97,8 @@ def main(argv=None) -> int:
     df = pd.DataFrame(rows)
     with atomic_path(args.out) as tmp:
         df.to_csv(tmp, index=False)
+    write_meta(args.out, script="experiments/bench_coverage.py", args=vars(args),
+               scenarios=scenarios)
     print(df.to_string(index=False))
     return 0
 

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lpopt._io import atomic_path
+from lpopt._io import atomic_path, write_meta
 from lpopt.detection import zeta
 from lpopt.pipeline import coverage_for, search_cover_factor, with_sensors
 from lpopt.scenario import build_environment, load_scenario
@@ -41,9 +41,10 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=str(ROOT / "results" / "missed_detections.csv"))
     args = ap.parse_args(argv)
-    summary, per_traj = [], []
+    summary, per_traj, scenarios = [], [], {}
     for name in args.scenarios:
         base = load_scenario(name)
+        scenarios[name] = base.to_dict()
         env = build_environment(base)
         for rgbd in (False, True):
             scen = with_sensors(base, rgbd)
@@ -86,6 +87,8 @@ def main(argv=None) -> int:
         pd.DataFrame(summary).to_csv(tmp, index=False)
     with atomic_path(out.with_name(out.stem + "_trajectories.csv")) as tmp:
         pd.DataFrame(per_traj).to_csv(tmp, index=False)
+    write_meta(out, script="experiments/missed_detections.py", args=vars(args), method="highs",
+               scenarios=scenarios)
     print(pd.DataFrame(summary).drop(columns=["history"]).to_string(index=False))
     return 0
 

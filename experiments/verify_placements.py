@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lpopt._io import atomic_path
+from lpopt._io import atomic_path, write_meta
 from lpopt.pipeline import coverage_for, place_on_coverage, with_sensors
 from lpopt.scenario import build_environment, load_scenario
 from lpopt.verify import verify_placement
@@ -36,9 +36,10 @@ def main(argv=None) -> int:
     ap.add_argument("--cover", type=int, default=1)
     ap.add_argument("--out", default=str(ROOT / "results" / "verify_placements.csv"))
     args = ap.parse_args(argv)
-    rows = []
+    rows, scenarios = [], {}
     for name in args.scenarios:
         base = load_scenario(name)
+        scenarios[name] = base.to_dict()
         env = build_environment(base)
         for rgbd in (False, True):
             scen = with_sensors(base, rgbd)
@@ -67,6 +68,8 @@ def main(argv=None) -> int:
     df = pd.DataFrame(rows)
     with atomic_path(args.out) as tmp:
         df.to_csv(tmp, index=False)
+    write_meta(args.out, script="experiments/verify_placements.py", args=vars(args),
+               method="highs", seed=0, scenarios=scenarios)
     print(df.to_string(index=False))
     return 0
 
