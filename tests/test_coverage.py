@@ -50,7 +50,11 @@ def test_compiled_equals_reference_on_corridor(short_corridor, rgbd):
 @pytest.mark.slow
 @pytest.mark.parametrize("rgbd", [False, True])
 def test_compiled_equals_reference_on_willow(rgbd):
+    # with RGB-D, Willow's walls keep f(P) below the built-in xi on every path: test just
+    # above f(P_reset) = 0.067 m, where clauses appear
     scen = with_sensors(load_scenario("willow"), rgbd)
+    if rgbd:
+        scen = scen.replace(placement={"xi_m": 0.07})
     n = _same_clauses(scen, lambda env: env.trajectories[:3])
     assert n > 0
 

@@ -100,7 +100,7 @@ def test_replace_sections():
     t = s.replace(rgbd={"enabled": False})
     assert t.rgbd.enabled is False and s.rgbd.enabled is True
     assert t.rgbd.far_m == s.rgbd.far_m and t.camera == s.camera
-    assert s.replace(rgbd=RgbdConfig(enabled=False)) == t
+    assert s.replace(rgbd=RgbdConfig(enabled=False, far_m=s.rgbd.far_m)) == t
     with pytest.raises(InputError, match="unknown section"):
         s.replace(lidar={})
     with pytest.raises(InputError, match=r"\[rgbd\] unknown key"):
