@@ -101,12 +101,15 @@ def _lambda_max_xy(P):
     return 0.5 * (a + c) + np.sqrt(half * half + b * b)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={"contract", "arcp", "nsz"})
 def violation_steps(F, Q, meas_ptr, meas_h, meas_var, P0, is_start, xi2):
     """For every start q (``is_start[q]``), the first step k > q with f(P_k)^2 > xi2.
 
-    All active starts are propagated together step by step (they share F_k, Q_k and the
-    measurement rows of step k).
+    All active starts are propagated together step by step: they share F_k, Q_k and the
+    measurement rows of step k, so their covariances are stored entry-major, ``P[e, a]``
+    for entry e = 5 i + j of start a, and every operation is a loop over the active starts
+    that the compiler vectorises. Only the nonzero terms of F_k - I and of each measurement
+    row are applied.
 
     Parameters
     ----------
@@ -136,40 +139,97 @@ def violation_steps(F, Q, meas_ptr, meas_h, meas_var, P0, is_start, xi2):
             n_starts += 1
     starts = np.empty(n_starts, np.int64)
     stops = np.full(n_starts, -1, np.int64)
-    Ps = np.empty((n_starts, 5, 5))
-    slot_of = np.empty(n_starts, np.int64)  # active slot -> start number
-    n_active = 0
+    P = np.empty((25, max(n_starts, 1)))
+    T = np.empty((25, max(n_starts, 1)))
+    Ph = np.empty((5, max(n_starts, 1)))
+    inv = np.empty(max(n_starts, 1))
+    slot_of = np.empty(n_starts, np.int64)  # active column -> start number
+    n = 0
     next_start = 0
-    tmp = np.empty((5, 5))
-    Ph = np.empty(5)
     ei = np.empty(25, np.int64)
     ej = np.empty(25, np.int64)
     ev = np.empty(25)
+    nz = np.empty(5, np.int64)
     for k in range(K):
-        if n_active > 0:
-            lo = meas_ptr[k]
-            hi = meas_ptr[k + 1]
+        if n > 0:
             n_terms = _offdiag_terms(F[k], ei, ej, ev)
-            Qk = Q[k]
-            w = 0
-            for a in range(n_active):
-                P = Ps[a]
-                _predict(P, Qk, ei, ej, ev, n_terms, tmp)
-                _scalar_updates(P, meas_h, meas_var, lo, hi, Ph)
-                if _lambda_max_xy(P) > xi2:
+            # T = P + E P (E = F - I), then P = T + T E^T + Q
+            for e in range(25):
+                for a in range(n):
+                    T[e, a] = P[e, a]
+            for t in range(n_terms):
+                i, j, v = ei[t], ej[t], ev[t]
+                for c in range(5):
+                    dst, src = 5 * i + c, 5 * j + c
+                    for a in range(n):
+                        T[dst, a] += v * P[src, a]
+            for r in range(5):
+                for c in range(5):
+                    q = Q[k, r, c]
+                    e = 5 * r + c
+                    for a in range(n):
+                        P[e, a] = T[e, a] + q
+            for t in range(n_terms):
+                i, j, v = ei[t], ej[t], ev[t]
+                for r in range(5):
+                    dst, src = 5 * r + i, 5 * r + j
+                    for a in range(n):
+                        P[dst, a] += v * T[src, a]
+            # sequential scalar updates (exact for diagonal measurement noise)
+            for m in range(meas_ptr[k], meas_ptr[k + 1]):
+                h = meas_h[m]
+                n_nz = 0
+                for l in range(5):
+                    if h[l] != 0.0:
+                        nz[n_nz] = l
+                        n_nz += 1
+                for i in range(5):
+                    for a in range(n):
+                        Ph[i, a] = 0.0
+                    for t in range(n_nz):
+                        l = nz[t]
+                        hl = h[l]
+                        for a in range(n):
+                            Ph[i, a] += P[5 * i + l, a] * hl
+                r_var = meas_var[m]
+                for a in range(n):
+                    inv[a] = r_var
+                for t in range(n_nz):
+                    l = nz[t]
+                    hl = h[l]
+                    for a in range(n):
+                        inv[a] += hl * Ph[l, a]
+                for a in range(n):
+                    inv[a] = 1.0 / inv[a]
+                for i in range(5):
+                    for j in range(i, 5):
+                        e1, e2 = 5 * i + j, 5 * j + i
+                        for a in range(n):
+                            v = P[e1, a] - Ph[i, a] * Ph[j, a] * inv[a]
+                            P[e1, a] = v
+                            P[e2, a] = v
+            # retire the starts that exceed the bound (the last active column fills the gap)
+            a = 0
+            while a < n:
+                half = 0.5 * (P[0, a] - P[6, a])
+                lam = 0.5 * (P[0, a] + P[6, a]) + np.sqrt(half * half + P[1, a] * P[1, a])
+                if lam > xi2:
                     stops[slot_of[a]] = k
+                    n -= 1
+                    if a != n:
+                        for e in range(25):
+                            P[e, a] = P[e, n]
+                        slot_of[a] = slot_of[n]
                 else:
-                    if w != a:
-                        Ps[w] = P
-                        slot_of[w] = slot_of[a]
-                    w += 1
-            n_active = w
+                    a += 1
         if is_start[k]:
             starts[next_start] = k
-            Ps[n_active] = P0[k]
-            slot_of[n_active] = next_start
+            for r in range(5):
+                for c in range(5):
+                    P[5 * r + c, n] = P0[k, r, c]
+            slot_of[n] = next_start
             next_start += 1
-            n_active += 1
+            n += 1
     return starts, stops
 
 
