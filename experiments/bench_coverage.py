@@ -11,7 +11,7 @@ Measured side by side in one run on the same trajectories:
 Writes ``results/bench_coverage.csv`` (atomically) and prints a table. Usage::
 
     python experiments/bench_coverage.py [--scenarios corridor willow] [--workers 2]
-        [--ratio-trajectories 10] [--out results/bench_coverage.csv]
+        [--ratio-trajectories 10 20] [--out results/bench_coverage.csv]
 """
 
 from __future__ import annotations
@@ -49,13 +49,18 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenarios", nargs="+", default=["corridor", "willow"])
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--ratio-trajectories", type=int, default=10,
-                    help="trajectories timed with both generators (evenly spread)")
+    ap.add_argument("--ratio-trajectories", type=int, nargs="+", default=[10, 20],
+                    help="trajectories timed with both generators (evenly spread), one number "
+                         "per scenario (the last one repeats)")
+    ap.add_argument("--tight-xi", type=float, default=0.07,
+                    help="bound [m] of the extra identity check when a configuration emits "
+                         "no clause at its own bound")
     ap.add_argument("--out", default=str(ROOT / "results" / "bench_coverage.csv"))
     args = ap.parse_args(argv)
 
     rows, scenarios = [], {}
-    for name in args.scenarios:
+    for s_i, name in enumerate(args.scenarios):
+        n_ratio = args.ratio_trajectories[min(s_i, len(args.ratio_trajectories) - 1)]
         base = load_scenario(name)
         scenarios[name] = base.to_dict()
         t0 = time.perf_counter()
@@ -65,8 +70,8 @@ def main(argv=None) -> int:
             scen = with_sensors(base, rgbd)
             setup = setup_from_environment(env, scen)
             trajs = list(env.trajectories)
-            step = max(1, len(trajs) // args.ratio_trajectories)
-            subset = trajs[::step][:args.ratio_trajectories]
+            step = max(1, len(trajs) // n_ratio)
+            subset = trajs[::step][:n_ratio]
             # Warm the compiled kernels so the ratio measures steady-state speed.
             trajectory_clauses(trajectory_states(subset[0]), subset[0].ts_s, setup)
             t_fast, fast = _time_subset(trajectory_clauses, subset, setup)
@@ -79,6 +84,24 @@ def main(argv=None) -> int:
                              ratio=round(t_ref / t_fast, 1), identical=same,
                              workers=1, wall_s=None, env_s=None, peak_rss_mb=None,
                              n_clauses_raw=sum(r.n_clauses for r in fast), n_clauses=None))
+            if not any(r.n_clauses for r in fast):
+                # No clause at the built-in bound (walls keep every path below xi): compare
+                # the two generators again just above f(P_reset), where clauses exist, so
+                # that "identical" is not a comparison of two empty sets.
+                tight = scen.replace(placement={"xi_m": args.tight_xi})
+                tsetup = setup_from_environment(env, tight)
+                fast_t = [trajectory_clauses(trajectory_states(t), t.ts_s, tsetup) for t in subset]
+                ref_t = [trajectory_clauses_reference(trajectory_states(t), t.ts_s, tsetup)
+                         for t in subset]
+                rows.append(dict(scenario=name, sensors="rgbd" if rgbd else "no_rgbd",
+                                 kind=f"identity_xi_{args.tight_xi}",
+                                 n_trajectories=len(subset), n_steps=steps, naive_s=None,
+                                 compiled_s=None, ratio=None,
+                                 identical=all(set(a.as_sets()) == set(b.as_sets())
+                                               for a, b in zip(fast_t, ref_t)),
+                                 workers=1, wall_s=None, env_s=None, peak_rss_mb=None,
+                                 n_clauses_raw=sum(r.n_clauses for r in fast_t),
+                                 n_clauses=None))
             t0 = time.perf_counter()
             cov = build_coverage(scen, env=env, workers=args.workers, show_progress=True)
             wall = time.perf_counter() - t0
