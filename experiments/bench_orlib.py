@@ -130,7 +130,8 @@ def _set_of(name: str) -> str:
 def summarise(rows: list[dict]) -> str:
     lines = []
     for kind in sorted({r["costs"] for r in rows}):
-        lines.append(f"costs={kind}: per method over instances with a best known value")
+        lines.append(f"costs={kind}: n runs per method; gaps to best known over the runs "
+                     f"that have one")
         lines.append(f"  {'method':12} {'n':>3} {'mean_gap%':>9} {'max_gap%':>8} "
                      f"{'at_best':>7} {'optimal':>7} {'total_s':>8} {'max_s':>8}")
         for method in dict.fromkeys(r["method"] for r in rows):
