@@ -20,7 +20,7 @@ from __future__ import annotations
 import numbers
 
 import numpy as np
-from scipy.signal import lfilter
+from numba import njit
 
 from .errors import InputError
 
@@ -74,14 +74,27 @@ def _check_probability(p, name: str = "miss_prob") -> float:
     return value
 
 
+@njit(cache=True)
+def _all_pole(drive: np.ndarray, coef: np.ndarray) -> np.ndarray:
+    """y[t] = drive[t] + sum_j coef[j] y[t-1-j]: the all-pole recursion, summed directly."""
+    y = np.empty(drive.shape[0])
+    J = coef.shape[0]
+    for t in range(drive.shape[0]):
+        acc = drive[t]
+        for j in range(min(J, t)):
+            acc += coef[j] * y[t - 1 - j]
+        y[t] = acc
+    return y
+
+
 def _no_run_table(m_max: int, n: int, gamma: float) -> np.ndarray:
     """q[t] = P(no run of ``n`` misses among ``t`` trials) for t = 0..m_max, shape (m_max+1,).
 
     ``q`` obeys q[t] = 1 for t < n and q[t] = sum_{j=1}^{n} (1-gamma) gamma**(j-1) q[t-j]
-    otherwise. Written as an all-pole filter driven by x[t] = gamma**t (t < n), every
-    intermediate of scipy's direct-form-II-transposed recursion is a sum of non-negative
-    terms, so the result carries a relative error of a few ulps per step even when q is
-    far below 1e-300 in scale.
+    otherwise. Written as an all-pole recursion driven by x[t] = gamma**t (t < n) and summed
+    directly (:func:`_all_pole`), every intermediate is a sum of non-negative terms, so the
+    result carries a relative error of a few ulps per step even when q is far below 1e-300
+    in scale.
     """
     length = m_max + 1
     if n > m_max:
@@ -93,8 +106,8 @@ def _no_run_table(m_max: int, n: int, gamma: float) -> np.ndarray:
     coef = coef[: nonzero[-1] + 1] if nonzero.size else coef[:1]
     drive = np.zeros(length)
     drive[:n] = gamma ** np.arange(n, dtype=float)
-    q = lfilter([1.0], np.concatenate(([1.0], -coef)), drive)
-    # The filter is exact in exact arithmetic; clip the last-ulp overshoot above 1.
+    q = _all_pole(drive, coef)
+    # The recursion is exact in exact arithmetic; clip the last-ulp overshoot above 1.
     return np.minimum(q, 1.0)
 
 
@@ -163,7 +176,7 @@ def zeta(m, n, miss_prob):
     zeta(t) = gamma**n (1 + (1-gamma) sum_{s=0}^{t-n-1} q(s)) for t >= n. Both are sums of
     non-negative terms, so neither zeta nor 1 - zeta suffers cancellation: values far
     below machine epsilon keep their relative accuracy. The table is computed once up to
-    ``max(m)`` in O(max(m) * n) time (C loop of :func:`scipy.signal.lfilter`) and O(max(m))
+    ``max(m)`` in O(max(m) * n) time (compiled loop, :func:`_all_pole`) and O(max(m))
     memory, then indexed; there is no recursion, so ``m`` of 10**5 and more is fine.
     Relative rounding error grows at most linearly in ``max(m)``.
 
