@@ -6,6 +6,10 @@ image, trajectory CSV) and of the source of
 every module that shapes the clauses (geometry, sensors, clause generation, config). Changing
 a parameter or that code gives a new key; stale entries are simply never read again.
 Entries are written atomically by :meth:`lpopt.coverage.CoverageResult.save`.
+
+Solver answers are cached too (``solves/``), keyed by the content of the reduced problem,
+the method, seed, time limit, options and a hash of the solver code and HiGHS/cvxpy
+versions, so a second ``lpopt reproduce`` re-solves nothing.
 """
 
 from __future__ import annotations
@@ -16,7 +20,10 @@ import os
 from functools import lru_cache
 from pathlib import Path
 
-__all__ = ["default_cache_dir", "code_version", "scenario_key", "coverage_path"]
+import numpy as np
+
+__all__ = ["default_cache_dir", "code_version", "scenario_key", "coverage_path",
+           "solver_version", "solve_path", "load_placement", "store_placement"]
 
 # Modules whose source decides the clause matrix of a scenario.
 _CLAUSE_CODE = ("config.py", "scenario.py", "coverage.py", "_kernels.py", "geometry", "sensors")
@@ -82,3 +89,66 @@ def coverage_path(scenario, cache_dir=None) -> Path:
     base = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     sensors = "rgbd" if scenario.rgbd.enabled else "no_rgbd"
     return base / f"coverage-{scenario.name}-{sensors}-{scenario_key(scenario)}.npz"
+
+
+@lru_cache(maxsize=1)
+def solver_version() -> str:
+    """Hash of the solver code and the HiGHS / cvxpy versions (a solve cache key part)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for f in sorted((root / "solvers").glob("*.py")) + [root / "problem.py"]:
+        h.update(f.read_bytes())
+    for pkg in ("highspy", "cvxpy"):
+        try:
+            h.update(f"{pkg}={version(pkg)}".encode())
+        except PackageNotFoundError:
+            h.update(f"{pkg}=none".encode())
+    return h.hexdigest()[:16]
+
+
+def solve_path(problem, method: str, *, seed, time_limit, options, cache_dir=None) -> Path:
+    """Where the answer of ``method`` on ``problem`` (content-addressed) is cached."""
+    h = hashlib.sha256()
+    m = problem.matrix
+    for arr in (m.indptr, m.indices, problem.need, problem.costs):
+        h.update(np.ascontiguousarray(arr).tobytes())
+    h.update(json.dumps({"shape": list(m.shape), "method": method, "seed": seed,
+                         "time_limit": time_limit, "options": options,
+                         "solver": solver_version()}, sort_keys=True, default=str).encode())
+    base = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    return base / "solves" / f"{method}-{h.hexdigest()[:24]}.json"
+
+
+def load_placement(path: Path):
+    """A cached :class:`~lpopt.solvers.Placement`, or None if absent or unreadable."""
+    from .solvers import Placement, Status
+
+    try:
+        d = json.loads(path.read_text())
+        sel = d["selected"]
+        return Placement(selected=None if sel is None else np.asarray(sel, dtype=np.int64),
+                         objective=d["objective"], status=Status(d["status"]),
+                         lower_bound=d["lower_bound"], gap=d["gap"],
+                         runtime_s=float(d["runtime_s"]), method=d["method"],
+                         message=d["message"], info={"cached": True})
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def store_placement(path: Path, placement) -> None:
+    """Cache a placement (atomic; a read-only cache is not an error)."""
+    from ._io import atomic_open
+
+    sel = placement.selected
+    d = {"selected": None if sel is None else [int(i) for i in sel],
+         "objective": placement.objective, "status": placement.status.value,
+         "lower_bound": placement.lower_bound, "gap": placement.gap,
+         "runtime_s": placement.runtime_s, "method": placement.method,
+         "message": placement.message}
+    try:
+        with atomic_open(path, "w") as fh:
+            json.dump(d, fh)
+    except OSError:
+        pass

@@ -18,7 +18,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["PlaceOutcome", "CoverFactorSearch", "coverage_for", "place_on_coverage",
+__all__ = ["PlaceOutcome", "PreparedCover", "prepare_cover", "CoverFactorSearch", "coverage_for", "place_on_coverage",
            "with_sensors", "placement_summary", "landmarks_met_along", "search_cover_factor"]
 
 log = logging.getLogger(__name__)
@@ -92,8 +92,27 @@ class PlaceOutcome:
     n_cols: int
 
 
+@dataclass(frozen=True)
+class PreparedCover:
+    """The reduced problem of one cover factor, shared by every method solved on it."""
+
+    reduction: object
+    cover_n: int
+    n_capped: int
+
+
+def prepare_cover(cov, cover_n: int, *, strict: bool = False) -> PreparedCover:
+    """Cover factor n (need = min(n, |S|), or n with ``strict``) and the exact reductions."""
+    if isinstance(cover_n, bool) or not isinstance(cover_n, (int, np.integer)) or cover_n < 1:
+        raise InputError(f"cover factor n must be an integer >= 1, got {cover_n!r}")
+    prob_n, n_capped = cov.problem.with_cover(int(cover_n), strict=strict)
+    return PreparedCover(prob_n.reduce(), int(cover_n), int(n_capped))
+
+
 def place_on_coverage(cov, *, cover_n: int = 1, method: str = "highs", time_limit=None,
-                      seed=0, strict: bool = False, options=None) -> PlaceOutcome:
+                      seed=0, strict: bool = False, options=None,
+                      prepared: PreparedCover | None = None, use_cache: bool = False,
+                      cache_dir=None) -> PlaceOutcome:
     """Solve the placement problem of a coverage result with cover factor ``cover_n``.
 
     Parameters
@@ -104,17 +123,32 @@ def place_on_coverage(cov, *, cover_n: int = 1, method: str = "highs", time_limi
         clause with fewer candidates makes the problem INFEASIBLE).
     method, time_limit, seed, options
         Passed to :func:`lpopt.solvers.solve`.
+    prepared : PreparedCover, optional
+        The output of :func:`prepare_cover` for this ``cover_n`` (saves redoing it when
+        several methods solve the same cell).
+    use_cache, cache_dir
+        Re-use a cached answer of the same method on the same reduced problem
+        (:func:`lpopt.cache.solve_path`), and store new answers.
     """
     from .solvers import solve
 
-    if isinstance(cover_n, bool) or not isinstance(cover_n, (int, np.integer)) or cover_n < 1:
-        raise InputError(f"cover factor n must be an integer >= 1, got {cover_n!r}")
-    prob_n, n_capped = cov.problem.with_cover(int(cover_n), strict=strict)
-    red = prob_n.reduce()
-    pl = solve(red.problem, method, time_limit=time_limit, seed=seed, options=options)
+    if prepared is None:
+        prepared = prepare_cover(cov, cover_n, strict=strict)
+    red = prepared.reduction
+    pl = None
+    if use_cache:
+        from . import cache
+
+        path = cache.solve_path(red.problem, method, seed=seed, time_limit=time_limit,
+                                options=options, cache_dir=cache_dir)
+        pl = cache.load_placement(path) if path.exists() else None
+    if pl is None:
+        pl = solve(red.problem, method, time_limit=time_limit, seed=seed, options=options)
+        if use_cache:
+            cache.store_placement(path, pl)
     if pl.selected is not None:
         pl = dataclasses.replace(pl, selected=red.to_original(pl.selected))
-    return PlaceOutcome(pl, int(cover_n), int(n_capped), red.counts(),
+    return PlaceOutcome(pl, prepared.cover_n, prepared.n_capped, red.counts(),
                         red.problem.n_rows, red.problem.n_cols)
 
 
@@ -194,10 +228,12 @@ class CoverFactorSearch:
 
 def search_cover_factor(scenario, cov, *, miss_prob: float, confidence: float,
                         method: str = "highs", time_limit=None, seed=0, env=None,
-                        n_max: int = 20) -> CoverFactorSearch:
+                        n_max: int = 20, use_cache: bool = False,
+                        cache_dir=None) -> CoverFactorSearch:
     """Smallest n with 1 - zeta(m_i, n) > confidence on every trajectory of ``scenario``.
 
-    Each n is solved with ``method`` on ``cov`` and m_i recounted on that placement.
+    Each n is solved with ``method`` on ``cov`` and m_i recounted on that placement;
+    ``use_cache`` re-uses cached solves (:func:`place_on_coverage`).
     """
     from .missed import find_cover_factor
     from .scenario import build_environment
@@ -208,7 +244,7 @@ def search_cover_factor(scenario, cov, *, miss_prob: float, confidence: float,
 
     def place(n):
         outcomes[n] = place_on_coverage(cov, cover_n=n, method=method, time_limit=time_limit,
-                                        seed=seed)
+                                        seed=seed, use_cache=use_cache, cache_dir=cache_dir)
         sel = outcomes[n].placement.selected
         if sel is None:
             raise InputError(f"cover factor {n}: the solver found no placement "

@@ -90,7 +90,8 @@ def run_table(table: str, *, scenario=None, cover_factors=range(1, 8), workers: 
     workers : int
         Processes for clause generation.
     use_cache, cache_dir
-        Coverage cache (see :func:`lpopt.pipeline.coverage_for`).
+        Coverage and solve caches (:func:`lpopt.pipeline.coverage_for`,
+        :func:`lpopt.cache.solve_path`).
     time_limit_s : float
         Time limit of each exact solve [s]; a cell that hits it reports its gap.
     seed : int
@@ -102,7 +103,7 @@ def run_table(table: str, *, scenario=None, cover_factors=range(1, 8), workers: 
     context : dict
         Scenarios, environments and placements, for figures and provenance.
     """
-    from .pipeline import coverage_for, place_on_coverage, with_sensors
+    from .pipeline import coverage_for, place_on_coverage, prepare_cover, with_sensors
     from .scenario import build_environment, load_scenario
 
     if table not in TABLES:
@@ -128,15 +129,17 @@ def run_table(table: str, *, scenario=None, cover_factors=range(1, 8), workers: 
                    "paper": paper.get((sensors, int(n))), "n_candidates": cov.n_candidates,
                    "n_clauses": cov.n_clauses, "coverage_s": round(coverage_s, 3),
                    "seed": seed}
+            prepared = prepare_cover(cov, int(n))
+            cached = {"use_cache": use_cache, "cache_dir": cache_dir, "prepared": prepared}
             for col, method in _HEURISTICS.items():
-                out = place_on_coverage(cov, cover_n=n, method=method, seed=seed)
+                out = place_on_coverage(cov, cover_n=n, method=method, seed=seed, **cached)
                 row[col] = None if out.placement.selected is None else len(out.placement.selected)
                 row[f"{col}_s"] = round(out.placement.runtime_s, 4)
                 placements[(sensors, int(n), col)] = out.placement.selected
                 if col == "lp_round":
                     row["lp_bound"] = out.placement.lower_bound
             ex = place_on_coverage(cov, cover_n=n, method=_EXACT, seed=seed,
-                                   time_limit=time_limit_s)
+                                   time_limit=time_limit_s, **cached)
             pl = ex.placement
             row["ilp"] = None if pl.selected is None else len(pl.selected)
             row["ilp_status"] = pl.status.name
@@ -157,7 +160,7 @@ def run_table(table: str, *, scenario=None, cover_factors=range(1, 8), workers: 
         df[col] = df[col].astype("Int64")  # counts stay integers next to missing cells
     context = {"spec": spec, "base": base, "env": env, "env_s": env_s, "scenarios": scenarios,
                "coverages": coverages, "placements": placements, "seed": seed,
-               "time_limit_s": time_limit_s}
+               "time_limit_s": time_limit_s, "use_cache": use_cache, "cache_dir": cache_dir}
     return df, context
 
 
@@ -293,7 +296,8 @@ def make_figures(context, out_dir) -> list[Path]:
             res = search_cover_factor(context["scenarios"][s], context["coverages"][s],
                                       miss_prob=FIG4_MISS_PROB, confidence=FIG4_CONFIDENCE,
                                       time_limit=context["time_limit_s"], seed=context["seed"],
-                                      env=env, n_max=10)
+                                      env=env, n_max=10, use_cache=context["use_cache"],
+                                      cache_dir=context["cache_dir"])
             sel = res.outcome.placement.selected
             xy = context["coverages"][s].candidates[np.asarray(sel, dtype=int)]
             n_txt = res.result.n if res.result.n is not None else f">{10}"

@@ -73,10 +73,39 @@ def test_second_run_reads_the_cache(small_table):
     df, ctx, files, out = small_table
     scen = ctx["base"]
     df2, ctx2 = run_table("table3", scenario=scen, cover_factors=(1,), workers=1,
-                          cache_dir=out / "cache", show_progress=False)
+                          cache_dir=out / "cache", time_limit_s=30, show_progress=False)
     assert len(list((out / "cache").glob("*.npz"))) == 2
     first = df[df.cover_n == 1].reset_index(drop=True)
     assert df2.ilp.tolist() == first.ilp.tolist()
+    # solves are re-used too: same placements, same recorded solve times
+    assert len(list((out / "cache" / "solves").glob("*.json"))) >= 8
+    for key, sel in ctx2["placements"].items():
+        np.testing.assert_array_equal(sel, ctx["placements"][key])
+    for col in ("greedy_s", "lp_round_s", "ilp_s"):
+        assert df2[col].tolist() == first[col].tolist()
+
+
+def test_cached_placement_round_trip(tmp_path):
+    import scipy.sparse as sp
+
+    from lpopt.cache import load_placement, solve_path, store_placement
+    from lpopt.problem import CoverageProblem
+    from lpopt.solvers import solve
+
+    prob = CoverageProblem(sp.csr_matrix(np.array([[1, 1, 0], [0, 1, 1], [1, 0, 1]], bool)))
+    pl = solve(prob, "highs", seed=0)
+    path = solve_path(prob, "highs", seed=0, time_limit=None, options=None, cache_dir=tmp_path)
+    assert path != solve_path(prob, "highs", seed=1, time_limit=None, options=None,
+                              cache_dir=tmp_path)
+    assert path != solve_path(prob.with_cover(2)[0], "highs", seed=0, time_limit=None,
+                              options=None, cache_dir=tmp_path)
+    store_placement(path, pl)
+    back = load_placement(path)
+    np.testing.assert_array_equal(back.selected, pl.selected)
+    assert (back.status, back.objective, back.lower_bound) == (pl.status, pl.objective,
+                                                               pl.lower_bound)
+    path.write_text("{not json")
+    assert load_placement(path) is None
 
 
 def test_notebook_runs_headless(small_table):
