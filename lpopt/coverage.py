@@ -59,6 +59,9 @@ class SensorSetup:
         Candidate landmark locations [m].
     robot, noise, camera, rgbd, placement
         The scenario's config sections (:mod:`lpopt.config`).
+    reset_base : (5, 5) float64, optional
+        P_reset at heading 0, computed once here so that worker processes do not each
+        solve for it again.
     """
 
     walls: np.ndarray
@@ -68,6 +71,7 @@ class SensorSetup:
     camera: object
     rgbd: object
     placement: object
+    reset_base: np.ndarray | None = None
 
     @property
     def use_walls(self) -> bool:
@@ -119,16 +123,18 @@ def _rotation_blocks(theta: np.ndarray) -> np.ndarray:
     return T
 
 
-def reset_covariances(theta: np.ndarray, robot, noise, camera) -> np.ndarray:
+def reset_covariances(theta: np.ndarray, robot, noise, camera, *, base=None) -> np.ndarray:
     """P_reset at every heading in ``theta`` (K,), shape (K, 5, 5).
 
     The reset covariance of :func:`lpopt.sensors.models.reset_covariance` is computed once
-    at heading 0 and rotated: the camera measures in the robot frame, so a detection at
-    heading theta gives the heading-0 posterior with its x-y block rotated by theta.
+    at heading 0 (or taken from ``base``) and rotated: the camera measures in the robot
+    frame, so a detection at heading theta gives the heading-0 posterior with its x-y
+    block rotated by theta.
     """
-    from .sensors.models import reset_covariance
+    if base is None:
+        from .sensors.models import reset_covariance
 
-    base = reset_covariance(robot, noise, camera, theta=0.0)
+        base = reset_covariance(robot, noise, camera, theta=0.0)
     T = _rotation_blocks(np.asarray(theta, dtype=float))
     return T @ base @ T.transpose(0, 2, 1)
 
@@ -145,7 +151,8 @@ def _prepare(states: np.ndarray, ts_s: float, setup: SensorSetup):
     vis.sort_indices()
     is_start = np.diff(vis.indptr) > 0
     is_start[0] = True
-    P0 = reset_covariances(states[:, 2], setup.robot, setup.noise, setup.camera)
+    P0 = reset_covariances(states[:, 2], setup.robot, setup.noise, setup.camera,
+                           base=setup.reset_base)
     return lin, vis, is_start, P0
 
 
@@ -418,11 +425,14 @@ def trajectory_states(traj) -> np.ndarray:
 
 def setup_from_environment(env, scenario) -> SensorSetup:
     """The :class:`SensorSetup` of a built environment and its scenario."""
+    from .sensors.models import reset_covariance
+
     return SensorSetup(
         walls=np.asarray(env.plan.walls, dtype=np.float64),
         candidates=np.asarray(env.candidates, dtype=np.float64),
         robot=scenario.robot, noise=scenario.noise, camera=scenario.camera,
         rgbd=scenario.rgbd, placement=scenario.placement,
+        reset_base=reset_covariance(scenario.robot, scenario.noise, scenario.camera, theta=0.0),
     )
 
 
