@@ -184,7 +184,7 @@ def _latex(df: pd.DataFrame, spec: TableSpec) -> str:
             cells = []
             for n in ns:
                 v = sub.at[n, col] if n in sub.index else None
-                if v is None or (isinstance(v, float) and np.isnan(v)):
+                if v is None or pd.isna(v):
                     cells.append("--")
                 elif col == "ilp" and sub.at[n, "ilp_status"] != "OPTIMAL":
                     cells.append(f"{int(v)}$^*$")
@@ -211,10 +211,11 @@ def write_table(df: pd.DataFrame, context: dict, out_dir) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     csv_path, tex_path, meta_path = (out / f"{spec.key}.csv", out / f"{spec.key}.tex",
                                      out / f"{spec.key}.meta.json")
+    tex = _latex(df, spec)  # rendered first: a failure must not leave a CSV without its .tex
     with atomic_path(csv_path) as tmp:
         df.to_csv(tmp, index=False)
     with atomic_open(tex_path, "w") as fh:
-        fh.write(_latex(df, spec))
+        fh.write(tex)
     meta = {
         "table": spec.key, "paper_table": spec.roman, "caption": spec.caption,
         "lpopt_version": __version__, "code_version": code_version(),

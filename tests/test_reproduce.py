@@ -69,6 +69,15 @@ def test_files_written(small_table):
     assert meta["scenarios"]["rgbd"]["rgbd"]["enabled"] is True
 
 
+def test_latex_marks_missing_cells(small_table):
+    from lpopt.reproduce import TABLES, _latex
+
+    df = small_table[0].copy()
+    df.loc[0, "paper"] = pd.NA  # the seed's Table IV has an unreadable cell
+    tex = _latex(df, TABLES["table4"])
+    assert "--" in tex and tex.count(r"\\") >= 14
+
+
 def test_second_run_reads_the_cache(small_table):
     df, ctx, files, out = small_table
     scen = ctx["base"]
