@@ -19,7 +19,8 @@ import numpy as np
 from .errors import InputError
 
 __all__ = ["PlaceOutcome", "PreparedCover", "prepare_cover", "CoverFactorSearch", "coverage_for", "place_on_coverage",
-           "with_sensors", "placement_summary", "landmarks_met_along", "search_cover_factor"]
+           "with_sensors", "placement_summary", "landmarks_met_along", "visibility_along",
+           "search_cover_factor"]
 
 log = logging.getLogger(__name__)
 
@@ -183,18 +184,38 @@ def landmarks_met_along(scenario, landmarks_xy, *, env=None) -> np.ndarray:
     -------
     (T,) int64
     """
-    from .coverage import trajectory_states
     from .missed import landmarks_met
     from .scenario import build_environment
-    from .sensors.visibility import visible_candidates
 
     if env is None:
         env = build_environment(scenario)
     lm = np.asarray(landmarks_xy, dtype=np.float64).reshape(-1, 2)
+    vis, offsets = visibility_along(env, lm, scenario.camera)
+    return landmarks_met([vis[offsets[i]:offsets[i + 1]] for i in range(len(offsets) - 1)],
+                         np.arange(lm.shape[0]))
+
+
+def visibility_along(env, landmarks_xy, camera):
+    """Which landmarks each pose of every trajectory sees, in one batched call.
+
+    Returns
+    -------
+    vis : scipy.sparse.csr_matrix, shape (sum K_i, L)
+        Rows of trajectory i are ``offsets[i]:offsets[i+1]``.
+    offsets : (T+1,) int64
+    """
+    from .coverage import trajectory_states
+    from .sensors.visibility import visible_candidates
+
+    trajs = env.trajectories
+    offsets = np.zeros(len(trajs) + 1, np.int64)
+    offsets[1:] = np.cumsum([t.n_steps for t in trajs])
+    lm = np.asarray(landmarks_xy, dtype=np.float64).reshape(-1, 2)
+    if not trajs:
+        return visible_candidates(np.zeros((0, 3)), lm, env.plan.walls, camera), offsets
+    poses = np.vstack([trajectory_states(t)[:, :3] for t in trajs])
     walls = np.asarray(env.plan.walls, dtype=np.float64)
-    vis = [visible_candidates(trajectory_states(t)[:, :3], lm, walls, scenario.camera)
-           for t in env.trajectories]
-    return landmarks_met(vis, np.arange(lm.shape[0]))
+    return visible_candidates(poses, lm, walls, camera).tocsr(), offsets
 
 
 @dataclass(frozen=True)

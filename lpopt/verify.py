@@ -163,9 +163,9 @@ def verify_placement(scenario, landmarks_xy, *, env=None, miss_prob: float = 0.0
     -------
     VerifyResult
     """
+    from .pipeline import visibility_along
     from .scenario import build_environment
     from .sensors.linearise import linearise
-    from .sensors.visibility import visible_candidates
 
     lm = np.asarray(landmarks_xy, dtype=np.float64).reshape(-1, 2) \
         if np.size(landmarks_xy) else np.zeros((0, 2))
@@ -183,19 +183,16 @@ def verify_placement(scenario, landmarks_xy, *, env=None, miss_prob: float = 0.0
     rng = np.random.default_rng(seed)
     xi = float(scenario.placement.xi_m)
     checks = []
-    for traj in progress(env.trajectories, desc="verify", unit="traj",
-                         enabled=show_progress):
+    vis_all, offsets = visibility_along(env, lm, scenario.camera)
+    for i, traj in enumerate(progress(env.trajectories, desc="verify", unit="traj",
+                                      enabled=show_progress)):
         states = trajectory_states(traj)
         K = states.shape[0]
         lin = linearise(states, traj.ts_s, scenario.robot, scenario.noise,
                         walls=walls if use_walls else None,
                         rgbd=scenario.rgbd if use_walls else None)
         P0 = reset_covariances(states[:1, 2], scenario.robot, scenario.noise, scenario.camera)[0]
-        if lm.shape[0]:
-            vis = sp.csr_matrix(visible_candidates(states[:, :3], lm, walls, scenario.camera),
-                                dtype=bool)
-        else:
-            vis = sp.csr_matrix((K, 0), dtype=bool)
+        vis = sp.csr_matrix(vis_all[offsets[i]:offsets[i + 1]], dtype=bool)
         steps, lms, enc, n_enc = landmark_encounters(vis)
         H, var = _camera_rows_for(states, steps, lm[lms], scenario.camera)
         f_all = _trace(lin, P0, K, steps, H, var, np.ones(steps.size, bool))
