@@ -85,6 +85,16 @@ def test_place_then_verify(scenario, tmp_path, cache_env):
     vd = json.loads(v.stdout)
     assert vd["n_trajectories"] == 8 and vd["n_violating"] == 0
     assert vd["max_uncertainty_m"] <= 0.2
+    # Monte Carlo next to 1 - zeta, with n read from the placement's sidecar
+    mc = _lpopt("verify", scenario, csv, "--rgbd", "--miss-prob", 0.4, "--runs", 20, "--json",
+                env=cache_env)
+    md = json.loads(mc.stdout)
+    assert md["cover_n"] == 2 and len(md["trajectories"]) == 8
+    from lpopt.detection import zeta
+
+    for t in md["trajectories"]:
+        assert 0.0 <= t["violation_rate"] <= 1.0
+        assert t["success_zeta"] == pytest.approx(1 - zeta(t["n_landmarks_met"], 2, 0.4))
 
 
 def test_place_with_miss_probability_searches_n(scenario, tmp_path, cache_env):

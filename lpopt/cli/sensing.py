@@ -156,6 +156,16 @@ def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, miss_prob, conf
         raise SystemExit(1)
 
 
+def _placement_cover_n(placement) -> int:
+    """The cover factor recorded in a placement's ``.meta.json`` sidecar (1 if none)."""
+    meta = Path(str(placement) + ".meta.json")
+    try:
+        n = json.loads(meta.read_text()).get("cover_n", 1)
+    except (OSError, ValueError):
+        return 1
+    return int(n) if isinstance(n, int) and n >= 1 else 1
+
+
 @main.command("verify")
 @click.argument("scenario")
 @click.argument("placement", type=click.Path(dir_okay=False))
@@ -165,9 +175,13 @@ def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, miss_prob, conf
 @click.option("--runs", type=click.IntRange(min=0), default=0, show_default=True,
               help="Monte Carlo runs per trajectory.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Monte Carlo seed.")
+@click.option("--cover", "cover_n", type=click.IntRange(min=1), default=None,
+              help="Cover factor the placement was made for, for 1 - zeta next to the Monte "
+                   "Carlo (default: from the placement's .meta.json, else 1).")
 @_JSON
-def verify_cmd(scenario, placement, rgbd, miss_prob, runs, seed, as_json):
+def verify_cmd(scenario, placement, rgbd, miss_prob, runs, seed, cover_n, as_json):
     """Run the full EKF with the landmarks of PLACEMENT along every trajectory of SCENARIO."""
+    from ..missed import success_probability
     from ..verify import verify_placement
 
     set_quiet(as_json)
@@ -176,12 +190,17 @@ def verify_cmd(scenario, placement, rgbd, miss_prob, runs, seed, as_json):
     res = verify_placement(scen, xy, miss_prob=miss_prob, runs=runs, seed=seed,
                            show_progress=not as_json)
     summary = res.summary()
+    if cover_n is None:
+        cover_n = _placement_cover_n(placement)
+    m = np.array([t.n_landmarks_met for t in res.trajectories], dtype=np.int64)
+    success = success_probability(m, cover_n, miss_prob) if m.size else np.zeros(0)
+    summary["cover_n"] = cover_n
+    summary["min_success_zeta"] = float(success.min()) if success.size else 1.0
     if as_json:
         summary["trajectories"] = [
             {"max_uncertainty_m": t.max_uncertainty_m, "n_landmarks_met": t.n_landmarks_met,
-             "violation_rate": t.violation_rate, **({"success_zeta": t.success_zeta}
-                                                    if hasattr(t, "success_zeta") else {})}
-            for t in res.trajectories]
+             "violation_rate": t.violation_rate, "success_zeta": float(p)}
+            for t, p in zip(res.trajectories, success)]
         emit_json(summary)
     else:
         click.echo(f"{scen.name}: {len(xy)} landmarks, {summary['n_trajectories']} trajectories, "
@@ -189,4 +208,5 @@ def verify_cmd(scenario, placement, rgbd, miss_prob, runs, seed, as_json):
                    f"{summary['n_violating']} trajectories above xi"
                    + ("" if res.violation_rate is None else
                       f"; Monte Carlo violation rate {res.violation_rate:.4f} "
-                      f"(miss prob {miss_prob}, {runs} runs)"))
+                      f"(miss prob {miss_prob}, {runs} runs) against 1 - zeta >= "
+                      f"{summary['min_success_zeta']:.4f} for n = {cover_n}"))
