@@ -36,8 +36,8 @@ def _scalar_updates(P, meas_h, meas_var, lo, hi, Ph):
 
 @njit(cache=True)
 def _offdiag_terms(F, ei, ej, ev):
-    # The entries of F - I; a unicycle F has 7 of them, so the predict below costs
-    # about 70 multiply-adds instead of the 250 of a dense F P F^T.
+    # The entries of F - I; a unicycle F has 7 of them, so the batched predict of
+    # violation_steps costs about 70 multiply-adds per start instead of 250.
     n = 0
     for i in range(5):
         for j in range(5):
@@ -51,31 +51,8 @@ def _offdiag_terms(F, ei, ej, ev):
 
 
 @njit(cache=True)
-def _predict(P, Q, ei, ej, ev, n_terms, tmp):
-    # P <- F P F^T + Q with F = I + E: tmp = P + E P, then P = tmp + tmp E^T + Q.
-    for i in range(5):
-        for j in range(5):
-            tmp[i, j] = P[i, j]
-    for t in range(n_terms):
-        i = ei[t]
-        j = ej[t]
-        e = ev[t]
-        for c in range(5):
-            tmp[i, c] += e * P[j, c]
-    for i in range(5):
-        for j in range(5):
-            P[i, j] = tmp[i, j] + Q[i, j]
-    for t in range(n_terms):
-        i = ei[t]
-        j = ej[t]
-        e = ev[t]
-        for r in range(5):
-            P[r, i] += e * tmp[r, j]
-
-
-@njit(cache=True)
 def _predict_update(P, F, Q, meas_h, meas_var, lo, hi, tmp, Ph):
-    # Dense-F variant for callers that apply one trajectory once (verification).
+    # Dense F: used where one covariance is propagated once per step (verification).
     for i in range(5):
         for j in range(5):
             s = 0.0
