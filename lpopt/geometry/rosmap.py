@@ -417,21 +417,20 @@ def _merge_round(labels, dist, res, *, door_width_m, merge_ratio, min_room_area_
 
     # each basin merges at most once per round, so every decision uses up-to-date peaks
     touched = np.zeros(n + 1, dtype=bool)
-    merged = False
-    for idx in np.argsort(-score, kind="stable"):
-        a, b = pairs[idx]
-        if merge[idx] and not touched[a] and not touched[b]:
-            parent[max(a, b)] = min(a, b)
-            touched[[a, b]] = True
-            merged = True
-    if not merged:
-        # small rooms join the neighbour with the widest passage
-        for idx in np.argsort(-saddle, kind="stable"):
+
+    def merge_pass(priority, allowed) -> bool:
+        # merge allowed pairs, highest priority first, each basin at most once
+        done = False
+        for idx in np.argsort(-priority, kind="stable"):
             a, b = pairs[idx]
-            if small[idx] and not touched[a] and not touched[b]:
+            if allowed[idx] and not touched[a] and not touched[b]:
                 parent[max(a, b)] = min(a, b)
                 touched[[a, b]] = True
-                merged = True
+                done = True
+        return done
+
+    # small rooms join the neighbour with the widest passage only when nothing else merges
+    merged = merge_pass(score, merge) or merge_pass(saddle, small)
     if not merged:
         return labels, False
     roots = np.array([find(i) for i in range(n + 1)])
