@@ -22,12 +22,13 @@ import contextlib
 import ctypes
 import ctypes.util
 import logging
+import multiprocessing as mp
 import os
 import signal
 import sys
 import threading
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,12 +37,13 @@ import scipy.sparse as sp
 from . import _kernels
 from ._io import progress
 from .checks import check_memory
+from .cluster import dask_client, resolve_scheduler, run_tasks
 from .config import CameraConfig, NoiseConfig, PlacementConfig, RgbdConfig, RobotConfig
 from .errors import InfeasibleBoundError, InputError
 from .geometry.trajectories import Trajectory
 from .problem import CoverageProblem
 from .problem_io import load_problem, save_problem
-from .reduce import merge_identical_rows
+from .reduce import RowMerger, merge_identical_rows, take_rows
 from .scenario import Environment, Scenario, build_environment
 from .sensors.ekf import (
     reference_step,
@@ -57,6 +59,10 @@ __all__ = [
     "CoverageResult",
     "SensorSetup",
     "ClauseJob",
+    "ChunkClauses",
+    "CHUNK_STEPS",
+    "chunk_bounds",
+    "clause_memory",
     "trajectory_clauses",
     "trajectory_clauses_reference",
     "build_coverage",
@@ -335,22 +341,87 @@ class CoverageResult:
 
 
 @dataclass(frozen=True)
-class ClauseJob:
-    """The clause generation of a scenario, as one picklable object.
+class ChunkClauses:
+    """The distinct clauses of one chunk of consecutive trajectories.
 
-    A worker process receives the whole job (sensors, walls, candidates, trajectories) with
-    the first chunk it runs; nothing travels through module globals.
+    Identical clauses of the chunk are merged (:func:`lpopt.reduce.merge_identical_rows`),
+    each kept at its first occurrence with its multiplicity, so that a chunk's result is
+    small and the raw clauses never leave the worker.
+
+    Attributes
+    ----------
+    first : int
+        Index of the chunk's first trajectory.
+    n_trajectories : int
+    indptr : (R+1,) int64 and indices : (nnz,) int32
+        The distinct clauses as CSR rows, in order of first occurrence.
+    trajectory, start, stop : (R,) int64
+        Trajectory index, start step and violating step of every row's first occurrence.
+    count : (R,) int64
+        How many clauses of the chunk every row stands for.
+    n_starts, n_raw : int
+        Starts simulated and clauses emitted in the chunk.
+    empty : tuple of (trajectory, start, stop)
+        The chunk's clauses with no candidate, in order.
+    """
+
+    first: int
+    n_trajectories: int
+    indptr: np.ndarray
+    indices: np.ndarray
+    trajectory: np.ndarray
+    start: np.ndarray
+    stop: np.ndarray
+    count: np.ndarray
+    n_starts: int
+    n_raw: int
+    empty: tuple
+
+
+@dataclass(frozen=True)
+class ClauseJob:
+    """What every clause worker needs besides its trajectories, as one picklable object.
+
+    The sensors, walls, candidates, config sections and P_reset (:class:`SensorSetup`) and
+    the choice of generator. It travels to a worker once per chunk of trajectories (lpopt's
+    process pool) or once per worker (``Client.scatter(..., broadcast=True)`` on Dask); the
+    trajectories of a chunk travel with the chunk. Nothing travels through module globals.
     """
 
     setup: SensorSetup
-    trajectories: tuple[Trajectory, ...]
     reference: bool = False
 
-    def run(self, i: int) -> TrajectoryClauses:
-        """The clauses of trajectory ``i``."""
-        traj = self.trajectories[i]
+    def run(self, traj: Trajectory) -> TrajectoryClauses:
+        """The clauses of one trajectory (its states are made here, one trajectory at a time)."""
         fn = trajectory_clauses_reference if self.reference else trajectory_clauses
         return fn(trajectory_states(traj), traj.ts_s, self.setup)
+
+    def run_chunk(self, first: int, trajectories) -> ChunkClauses:
+        """The distinct clauses of ``trajectories``, numbered from trajectory ``first``."""
+        results = [self.run(t) for t in trajectories]
+        counts = np.array([r.n_clauses for r in results], np.int64)
+        n_raw = int(counts.sum())
+        n_starts = int(sum(r.n_starts for r in results))
+        empty = []
+        for i, r in enumerate(results):
+            for j in np.flatnonzero(np.diff(r.indptr) == 0):
+                empty.append((first + i, int(r.starts[j]), int(r.stops[j])))
+        indptr = np.zeros(n_raw + 1, np.int64)
+        if n_raw:
+            indptr[1:] = np.cumsum(np.concatenate([np.diff(r.indptr) for r in results]))
+            indices = np.concatenate([r.indices for r in results]).astype(np.int32)
+            traj = np.repeat(np.arange(first, first + len(results), dtype=np.int64), counts)
+            start = np.concatenate([r.starts for r in results]).astype(np.int64)
+            stop = np.concatenate([r.stops for r in results]).astype(np.int64)
+        else:
+            indices = np.zeros(0, np.int32)
+            traj = start = stop = np.zeros(0, np.int64)
+        del results
+        keep, inverse = merge_identical_rows(indptr, indices)
+        count = np.bincount(inverse, minlength=keep.shape[0]).astype(np.int64)
+        sub_ptr, sub_idx = take_rows(indptr, indices, keep)
+        return ChunkClauses(first, len(trajectories), sub_ptr, sub_idx, traj[keep],
+                            start[keep], stop[keep], count, n_starts, n_raw, tuple(empty))
 
 
 def setup_from_environment(env: Environment, scenario: Scenario) -> SensorSetup:
@@ -448,39 +519,115 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
                 proc.kill()
 
 
-def _run_pool(job: "ClauseJob", n_traj: int, workers: int, bar) -> list:
-    results = []
-    chunk = max(1, n_traj // (workers * 8))
-    pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init,
-                               initargs=(os.getpid(),))
+def _run_chunk(job: ClauseJob, first: int, trajectories) -> ChunkClauses:
+    """One chunk task (a module-level function, so that it pickles by reference)."""
+    return job.run_chunk(first, trajectories)
+
+
+def _run_pool(job: ClauseJob, tasks: list, workers: int, on_result) -> None:
+    """Run the chunk tasks on ``workers`` spawned processes, 2 per worker in flight.
+
+    Spawned, not forked: a worker starts from a fresh interpreter instead of a copy of the
+    parent (its environment, trajectories and merged clauses), so the memory of all
+    processes together does not count the parent's arrays once per worker.
+    """
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                               initializer=_worker_init, initargs=(os.getpid(),))
+    it = iter(tasks)
+    pending: set = set()
+
+    def submit_one() -> bool:
+        task = next(it, None)
+        if task is None:
+            return False
+        pending.add(pool.submit(_run_chunk, job, *task))
+        return True
+
     try:
-        for res in pool.map(job.run, range(n_traj), chunksize=chunk):
-            results.append(res)
-            bar.update(1)
+        while len(pending) < 2 * workers and submit_one():
+            pass
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                pending.discard(fut)
+                on_result(fut.result())
+                submit_one()
     except BaseException:
         _stop_pool(pool)
         raise
     pool.shutdown(wait=True)
-    return results
 
 
-#: Bytes per step of a trajectory in clause generation: states, F, Q and P_reset (5 x 5
-#: each), measurement rows, the visible sets and the kernel's batch of active starts.
-_CLAUSE_BYTES_PER_STEP = 1024
+def _run_dask(job: ClauseJob, tasks: list, scheduler: str, workers: int, on_result) -> None:
+    """Run the chunk tasks on a Dask cluster (:mod:`lpopt.cluster`); the job is scattered
+    to every worker once, the chunks' trajectories travel with their tasks."""
+    with dask_client(scheduler, workers=workers) as client:
+        slots = max(1, sum(client.nthreads().values()))
+        job_f = client.scatter(job, broadcast=True, hash=False)
+        try:
+            run_tasks(client, _run_chunk, ((job_f, *t) for t in tasks),
+                      lambda i, res: on_result(res), window=2 * slots)
+        finally:
+            with contextlib.suppress(Exception):
+                client.cancel([job_f], force=True)
 
 
-def clause_memory(trajectories, setup: SensorSetup, workers: int) -> list[tuple[str, float]]:
-    """Estimated working set of clause generation: each worker holds one trajectory's arrays
-    (:data:`_CLAUSE_BYTES_PER_STEP` per step, the longest trajectory taken) at a time."""
+#: Steps of trajectories per chunk task. A chunk's raw clauses live only in its worker and
+#: are merged there before they travel, so this bounds every worker's working set.
+CHUNK_STEPS = 40_000
+#: Bytes per step of a chunk in its worker: states, F, Q and P_reset (5 x 5 each),
+#: measurement rows, the visible sets, the kernel's batch of active starts, the chunk's raw
+#: clauses (about 40 candidates per clause per start on the generated offices) and their
+#: merge (measured: experiments/bench_memory.py).
+_CLAUSE_BYTES_PER_STEP = 2048
+
+
+def chunk_bounds(n_steps, *, workers: int = 1, chunk_steps: int = CHUNK_STEPS) -> list:
+    """Consecutive trajectory ranges ``(lo, hi)`` of at most ``chunk_steps`` steps each
+    (a longer trajectory is a chunk of its own), and at least 4 chunks per worker when
+    there are enough trajectories. The clauses do not depend on the chunks."""
+    n_steps = np.asarray(n_steps, dtype=np.int64)
+    total = int(n_steps.sum())
+    target = max(1, min(int(chunk_steps), -(-total // max(1, 4 * workers))))
+    bounds, lo, acc = [], 0, 0
+    for i, k in enumerate(n_steps.tolist()):
+        if i > lo and acc + k > target:
+            bounds.append((lo, i))
+            lo, acc = i, 0
+        acc += k
+    if lo < n_steps.size:
+        bounds.append((lo, int(n_steps.size)))
+    return bounds
+
+
+def clause_memory(trajectories, setup: SensorSetup, workers: int, *,
+                  chunk_steps: int = CHUNK_STEPS) -> list[tuple[str, float]]:
+    """Estimated working set of clause generation, which does not grow with the number of
+    trajectories: every worker holds one chunk (at most ``chunk_steps`` steps, or the longest
+    trajectory) at :data:`_CLAUSE_BYTES_PER_STEP`, and the parent up to two merged chunk
+    results per worker. The merged clause matrix, which grows with the distinct clauses
+    only, is checked against the same limit as it grows (:class:`lpopt.reduce.RowMerger`)."""
     longest = max((int(t.n_steps) for t in trajectories), default=0)
-    return [(f"{workers} worker(s) x {longest} steps of the longest trajectory "
-             f"(--workers, [robot] ts_s = {setup.robot.ts_s:g})",
-             workers * longest * _CLAUSE_BYTES_PER_STEP)]
+    per_chunk = max(min(int(chunk_steps), sum(int(t.n_steps) for t in trajectories)), longest)
+    return [(f"{workers} worker(s) x one chunk of {per_chunk} trajectory steps (--workers, "
+             f"chunks of {chunk_steps} steps, [robot] ts_s = {setup.robot.ts_s:g})",
+             workers * per_chunk * _CLAUSE_BYTES_PER_STEP),
+            (f"{2 * workers} merged chunk results in the parent",
+             2 * workers * per_chunk * _CLAUSE_BYTES_PER_STEP / 8)]
 
 
-def build_coverage(scenario: Scenario, *, env: Environment | None = None, workers: int = 1, reference: bool = False,
-                   strict: bool = False, show_progress: bool = True) -> CoverageResult:
-    """Generate, merge and package every clause of a scenario.
+def build_coverage(scenario: Scenario, *, env: Environment | None = None, workers: int = 1,
+                   scheduler: str | None = None, reference: bool = False,
+                   strict: bool = False, show_progress: bool = True,
+                   chunk_steps: int = CHUNK_STEPS) -> CoverageResult:
+    """Generate, merge and package every clause of a scenario, in bounded memory.
+
+    Trajectories are cut into chunks of about ``chunk_steps`` steps; each chunk's clauses
+    are generated and merged (identical rows kept once, with their multiplicity) in a
+    worker, and every chunk result is merged into the distinct clauses so far as it
+    arrives (:class:`lpopt.reduce.RowMerger`). No process ever holds all raw clauses: the
+    peak is the merged matrix plus a few chunks. The result is the same, array for array,
+    as merging all raw clauses at once, whatever the chunks, workers or engine.
 
     Parameters
     ----------
@@ -489,16 +636,24 @@ def build_coverage(scenario: Scenario, *, env: Environment | None = None, worker
     env : Environment, optional
         A prebuilt environment of ``scenario`` (built when omitted).
     workers : int
-        Processes for the per-trajectory work; the result does not depend on it. The worker
-        processes end when the calling process ends, however it ends (SIGKILL included); a
-        SIGTERM during the run (in the main thread) stops them and raises ``SystemExit(143)``.
+        Processes for the chunk tasks (lpopt's process pool, or the size of a Dask
+        ``LocalCluster`` with ``scheduler="local"``); the result does not depend on it. The
+        pool's worker processes end when the calling process ends, however it ends (SIGKILL
+        included); a SIGTERM during the run (in the main thread) stops them and raises
+        ``SystemExit(143)``.
+    scheduler : str, optional
+        Run the chunk tasks on Dask: ``"local"``, a scheduler address or a scheduler file
+        (:func:`lpopt.cluster.resolve_scheduler`; default: ``$LPOPT_DASK_SCHEDULER``, else
+        lpopt's process pool). An interrupted run cancels its tasks.
     reference : bool
         Use the naive reference generator (slow; for tests and benchmarks).
     strict : bool
-        Raise :class:`~lpopt.errors.InfeasibleBoundError` on the first empty clause instead
-        of keeping it.
+        Raise :class:`~lpopt.errors.InfeasibleBoundError` on an empty clause instead of
+        keeping it.
     show_progress : bool
         Show a progress bar on a terminal.
+    chunk_steps : int
+        Trajectory steps per chunk task (:data:`CHUNK_STEPS`).
 
     Returns
     -------
@@ -506,25 +661,50 @@ def build_coverage(scenario: Scenario, *, env: Environment | None = None, worker
     """
     if not isinstance(workers, int) or workers < 1:
         raise InputError(f"workers must be a positive integer, got {workers!r}")
+    if not isinstance(chunk_steps, int) or chunk_steps < 1:
+        raise InputError(f"chunk_steps must be a positive integer, got {chunk_steps!r}")
+    scheduler = resolve_scheduler(scheduler)
     t0 = time.perf_counter()
     if env is None:
         env = build_environment(scenario)
     setup = setup_from_environment(env, scenario)
     trajs = tuple(env.trajectories)
     n_traj = len(trajs)
-    workers = min(workers, max(n_traj, 1), os.cpu_count() or 1)
-    check_memory(clause_memory(trajs, setup, workers), "clause generation")
+    if scheduler is None:
+        workers = min(workers, max(n_traj, 1), os.cpu_count() or 1)
+    parts = clause_memory(trajs, setup, workers, chunk_steps=chunk_steps)
+    check_memory(parts, "clause generation")
+    bounds = chunk_bounds([t.n_steps for t in trajs], workers=workers, chunk_steps=chunk_steps)
+    tasks = [(lo, trajs[lo:hi]) for lo, hi in bounds]
+    n_cand = int(setup.candidates.shape[0])
+
+    def budget(nbytes: float) -> None:
+        check_memory(parts + [(f"the merged clause matrix ({merger.n_rows} distinct clauses "
+                               f"so far, [trajectories] count = {n_traj})", nbytes)],
+                     "clause generation")
+
+    merger = RowMerger(n_cand, budget=budget)
+    totals = {"n_starts": 0, "n_raw": 0}
+    empty: list = []
     bar = progress(total=n_traj, desc="clauses", unit="traj", enabled=show_progress)
-    job = ClauseJob(setup, trajs, reference)
-    results: list[TrajectoryClauses] = []
+    job = ClauseJob(setup, reference)
+
+    def on_result(ch: ChunkClauses) -> None:
+        merger.add(ch.indptr, ch.indices, (ch.trajectory << 32) | ch.start, ch.count, ch.stop)
+        totals["n_starts"] += ch.n_starts
+        totals["n_raw"] += ch.n_raw
+        empty.extend(ch.empty)
+        bar.update(ch.n_trajectories)
+
     try:
         with _sigterm_as_exit():
-            if workers == 1:
-                for i in range(n_traj):
-                    results.append(job.run(i))
-                    bar.update(1)
+            if scheduler is not None:
+                _run_dask(job, tasks, scheduler, workers, on_result)
+            elif workers == 1:
+                for task in tasks:
+                    on_result(_run_chunk(job, *task))
             else:
-                results = _run_pool(job, n_traj, workers, bar)
+                _run_pool(job, tasks, workers, on_result)
     except _Terminated:
         log.error("terminated (SIGTERM) during clause generation: workers stopped, "
                   "nothing written")
@@ -532,11 +712,7 @@ def build_coverage(scenario: Scenario, *, env: Environment | None = None, worker
     finally:
         bar.close()
 
-    empty = []
-    for i, r in enumerate(results):
-        lengths = np.diff(r.indptr)
-        for j in np.flatnonzero(lengths == 0):
-            empty.append((i, int(r.starts[j]), int(r.stops[j])))
+    empty.sort()
     if empty:
         i, q, k = empty[0]
         msg = (f"the bound xi = {scenario.placement.xi_m} m cannot be met by any placement: "
@@ -546,38 +722,18 @@ def build_coverage(scenario: Scenario, *, env: Environment | None = None, worker
             raise InfeasibleBoundError(msg)
         log.warning(msg)
 
-    counts = [r.n_clauses for r in results]
-    n_raw = int(sum(counts))
-    indptr = np.zeros(n_raw + 1, np.int64)
-    if n_raw:
-        lengths = np.concatenate([np.diff(r.indptr) for r in results])
-        indptr[1:] = np.cumsum(lengths)
-        indices = np.concatenate([r.indices for r in results]).astype(np.int32)
-        traj_of = np.repeat(np.arange(n_traj), counts)
-        start_of = np.concatenate([r.starts for r in results])
-        stop_of = np.concatenate([r.stops for r in results])
-    else:
-        indices = np.zeros(0, np.int32)
-        traj_of = start_of = stop_of = np.zeros(0, np.int64)
-    keep, inverse = merge_identical_rows(indptr, indices)
-    multiplicity = np.bincount(inverse, minlength=keep.shape[0]).astype(np.int64)
-    sub_ptr = np.zeros(keep.shape[0] + 1, np.int64)
-    sub_ptr[1:] = np.cumsum(indptr[keep + 1] - indptr[keep])
-    kept_row = np.zeros(n_raw, bool)
-    kept_row[keep] = True
-    sub_idx = indices[np.repeat(kept_row, np.diff(indptr))]
-    n_cand = int(setup.candidates.shape[0])
-    matrix = sp.csr_matrix((np.ones(sub_idx.shape[0], bool), sub_idx, sub_ptr),
-                           shape=(keep.shape[0], n_cand))
+    indptr, indices, key, multiplicity, stop = merger.finish()
+    matrix = sp.csr_matrix((np.ones(indices.shape[0], bool), indices, indptr),
+                           shape=(indptr.shape[0] - 1, n_cand))
     problem = CoverageProblem(matrix, name=getattr(scenario, "name", ""))
     scen = scenario.to_dict() if hasattr(scenario, "to_dict") else {}
     return CoverageResult(
         problem=problem, candidates=setup.candidates,
-        clause_trajectory=traj_of[keep].astype(np.int64),
-        clause_start=start_of[keep].astype(np.int64),
-        clause_stop=stop_of[keep].astype(np.int64),
+        clause_trajectory=(key >> 32).astype(np.int64),
+        clause_start=(key & 0xFFFFFFFF).astype(np.int64),
+        clause_stop=stop.astype(np.int64),
         clause_multiplicity=multiplicity,
-        n_trajectories=n_traj, n_starts=int(sum(r.n_starts for r in results)),
-        n_clauses_raw=n_raw, empty_clauses=tuple(empty),
+        n_trajectories=n_traj, n_starts=int(totals["n_starts"]),
+        n_clauses_raw=int(totals["n_raw"]), empty_clauses=tuple(empty),
         runtime_s=time.perf_counter() - t0, scenario=scen,
     )

@@ -40,8 +40,9 @@ __all__ = ["PlaceOutcome", "PreparedCover", "prepare_cover", "CoverFactorSearch"
 log = logging.getLogger(__name__)
 
 
-def coverage_for(scenario: Scenario, *, env: Environment | None = None, workers: int = 1, use_cache: bool = True,
-                 cache_dir=None, show_progress: bool = True):
+def coverage_for(scenario: Scenario, *, env: Environment | None = None, workers: int = 1,
+                 scheduler: str | None = None, use_cache: bool = True, cache_dir=None,
+                 show_progress: bool = True):
     """The :class:`~lpopt.coverage.CoverageResult` of ``scenario``, cached on disk.
 
     Parameters
@@ -51,6 +52,8 @@ def coverage_for(scenario: Scenario, *, env: Environment | None = None, workers:
         Prebuilt environment (saves rebuilding it on a cache miss).
     workers : int
         Processes for clause generation on a cache miss.
+    scheduler : str, optional
+        Dask scheduler for clause generation (:func:`lpopt.coverage.build_coverage`).
     use_cache : bool
         Read and write the cache (``--no-cache`` turns it off: always rebuild, then store).
     cache_dir : path, optional
@@ -69,7 +72,8 @@ def coverage_for(scenario: Scenario, *, env: Environment | None = None, workers:
                 log.info("coverage of %s from cache %s", scenario.name, path)
                 return cov
             log.warning("ignoring coverage cache file %s: %s; rebuilding", path, why)
-    cov = build_coverage(scenario, env=env, workers=workers, show_progress=show_progress)
+    cov = build_coverage(scenario, env=env, workers=workers, scheduler=scheduler,
+                         show_progress=show_progress)
     cov = dataclasses.replace(cov, cache_key=key)
     try:
         cov.save(path)

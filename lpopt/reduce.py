@@ -23,7 +23,7 @@ import numpy as np
 from .errors import InputError
 from .problem import CoverageProblem, readonly
 
-__all__ = ["Reduction", "reduce_problem", "merge_identical_rows"]
+__all__ = ["Reduction", "reduce_problem", "merge_identical_rows", "RowMerger", "take_rows"]
 
 
 def merge_identical_rows(indptr: np.ndarray, indices: np.ndarray):
@@ -39,39 +39,19 @@ def merge_identical_rows(indptr: np.ndarray, indices: np.ndarray):
     n = indptr.shape[0] - 1
     if n == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    lengths = np.diff(indptr)
     # Two independent random 64-bit hashes per row narrow the candidates; equal rows are then
     # confirmed exactly, so a hash collision can never merge two different rows.
     rng = np.random.default_rng(0x5EED)
     w1 = rng.integers(1, 2**63 - 1, size=int(indices.max(initial=0)) + 1, dtype=np.uint64)
     w2 = rng.integers(1, 2**63 - 1, size=w1.shape[0], dtype=np.uint64)
-    h1 = np.zeros(n, np.uint64)
-    h2 = np.zeros(n, np.uint64)
-    nz = lengths > 0
-    if indices.size:
-        starts = indptr[:-1][nz]
-        with np.errstate(over="ignore"):
-            h1[nz] = np.add.reduceat(w1[indices], starts)
-            h2[nz] = np.add.reduceat(w2[indices] * w2[indices], starts)
+    h1, h2, lengths = _row_hashes(indptr, indices, w1, w2)
     order = np.lexsort((np.arange(n), h2, h1, lengths))
     a_rows, b_rows = order[1:], order[:-1]
-    cand = ((lengths[a_rows] == lengths[b_rows]) & (h1[a_rows] == h1[b_rows])
-            & (h2[a_rows] == h2[b_rows]))
+    cand = np.flatnonzero((lengths[a_rows] == lengths[b_rows]) & (h1[a_rows] == h1[b_rows])
+                          & (h2[a_rows] == h2[b_rows]))
     same = np.zeros(n - 1, bool)
-    pairs = np.flatnonzero(cand)
-    empty_pairs = pairs[lengths[a_rows[pairs]] == 0]
-    same[empty_pairs] = True
-    pairs = pairs[lengths[a_rows[pairs]] > 0]
-    if pairs.size:
-        # Confirm every hash match entry by entry, all pairs at once.
-        plen = lengths[a_rows[pairs]]
-        seg = np.zeros(pairs.size + 1, np.int64)
-        seg[1:] = np.cumsum(plen)
-        offs = np.arange(seg[-1]) - np.repeat(seg[:-1], plen)
-        pa = np.repeat(indptr[a_rows[pairs]], plen) + offs
-        pb = np.repeat(indptr[b_rows[pairs]], plen) + offs
-        eq = indices[pa] == indices[pb]
-        same[pairs] = np.logical_and.reduceat(eq, seg[:-1])
+    # Confirm every hash match entry by entry, all pairs at once.
+    same[cand] = _rows_equal(indptr, indices, a_rows[cand], indptr, indices, b_rows[cand])
     # A row equal to its predecessor in the sorted order joins the predecessor's group; the
     # group's representative is its first (lowest-index) row because ties sort by index.
     group_start = np.ones(n, bool)
@@ -85,6 +65,240 @@ def merge_identical_rows(indptr: np.ndarray, indices: np.ndarray):
     pos[keep] = np.arange(keep.shape[0])
     inverse = pos[rep]
     return keep, inverse
+
+
+def _row_hashes(indptr: np.ndarray, indices: np.ndarray, w1: np.ndarray, w2: np.ndarray):
+    """Two independent random 64-bit hashes of every CSR row (0 for an empty row)."""
+    n = indptr.shape[0] - 1
+    lengths = np.diff(indptr)
+    h1 = np.zeros(n, np.uint64)
+    h2 = np.zeros(n, np.uint64)
+    nz = lengths > 0
+    if indices.size:
+        starts = indptr[:-1][nz]
+        with np.errstate(over="ignore"):
+            h1[nz] = np.add.reduceat(w1[indices], starts)
+            h2[nz] = np.add.reduceat(w2[indices] * w2[indices], starts)
+    return h1, h2, lengths
+
+
+def _rows_equal(ptr_a, idx_a, rows_a, ptr_b, idx_b, rows_b) -> np.ndarray:
+    """Whether row ``rows_a[p]`` of matrix a equals row ``rows_b[p]`` of matrix b, for every
+    pair p at once (entry by entry; rows sorted)."""
+    len_a = ptr_a[rows_a + 1] - ptr_a[rows_a]
+    len_b = ptr_b[rows_b + 1] - ptr_b[rows_b]
+    same = len_a == len_b
+    pairs = np.flatnonzero(same & (len_a > 0))
+    if pairs.size:
+        plen = len_a[pairs]
+        seg = np.zeros(pairs.size + 1, np.int64)
+        seg[1:] = np.cumsum(plen)
+        offs = np.arange(seg[-1]) - np.repeat(seg[:-1], plen)
+        pa = np.repeat(ptr_a[rows_a[pairs]], plen) + offs
+        pb = np.repeat(ptr_b[rows_b[pairs]], plen) + offs
+        same[pairs] = np.logical_and.reduceat(idx_a[pa] == idx_b[pb], seg[:-1])
+    return same
+
+
+@numba.njit(cache=True)
+def take_rows(indptr, indices, order):  # pragma: no cover - compiled
+    """The CSR rows ``order`` of (indptr, indices), in that order, without an index temporary."""
+    out_ptr = np.zeros(order.size + 1, np.int64)
+    for i in range(order.size):
+        r = order[i]
+        out_ptr[i + 1] = out_ptr[i] + indptr[r + 1] - indptr[r]
+    out_idx = np.empty(out_ptr[-1], indices.dtype)
+    for i in range(order.size):
+        r = order[i]
+        out_idx[out_ptr[i]:out_ptr[i + 1]] = indices[indptr[r]:indptr[r + 1]]
+    return out_ptr, out_idx
+
+
+class RowMerger:
+    """Incremental exact identical-row merge of 0/1 CSR rows that arrive in batches.
+
+    Every batch of rows (sorted column indices per row) is merged into the distinct rows
+    seen so far, so that the rows of a large matrix never have to be held all at once:
+    memory is the distinct rows plus one batch. Each row comes with an order ``key`` (its
+    position in the full matrix, e.g. ``(trajectory << 32) | start``), a ``count`` (how many
+    rows it stands for) and a ``payload`` (an int64 carried with the first occurrence).
+    :meth:`finish` returns the distinct rows ordered by their smallest key, with the summed
+    counts and the payload of the smallest key: the same rows, order and multiplicities as
+    :func:`merge_identical_rows` on the whole matrix at once, whatever the order and size of
+    the batches (``tests/test_chunked_coverage.py``).
+
+    Parameters
+    ----------
+    n_cols : int
+        Number of columns (column indices lie in ``[0, n_cols)``).
+    budget : callable, optional
+        Called with the bytes the distinct rows are about to occupy whenever the store grows;
+        may raise (clause generation checks them against the memory limit).
+    """
+
+    def __init__(self, n_cols: int, *, budget=None) -> None:
+        rng = np.random.default_rng(0x5EED)
+        self.n_cols = int(n_cols)
+        self._w1 = rng.integers(1, 2**63 - 1, size=max(self.n_cols, 1), dtype=np.uint64)
+        self._w2 = rng.integers(1, 2**63 - 1, size=max(self.n_cols, 1), dtype=np.uint64)
+        self._budget = budget
+        self._n = 0
+        self._nnz = 0
+        self._ptr = np.zeros(1, np.int64)
+        self._idx = np.zeros(0, np.int32)
+        self._h2 = np.zeros(0, np.uint64)
+        self._key = np.zeros(0, np.int64)
+        self._count = np.zeros(0, np.int64)
+        self._payload = np.zeros(0, np.int64)
+        self._sorted_h1 = np.zeros(0, np.uint64)  # h1 of every distinct row, ascending
+        self._sorted_id = np.zeros(0, np.int64)
+
+    @property
+    def n_rows(self) -> int:
+        """Distinct rows so far."""
+        return self._n
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the distinct rows and their lookup arrays."""
+        return int(sum(a.nbytes for a in (self._ptr, self._idx, self._h2, self._key,
+                                          self._count, self._payload, self._sorted_h1,
+                                          self._sorted_id)))
+
+    def _reserve(self, n_rows: int, nnz: int) -> None:
+        """Grow the buffers (by half again) so that n_rows rows and nnz entries fit."""
+        if n_rows + 1 > self._ptr.size or nnz > self._idx.size:
+            rows_cap = max(n_rows + 1, int(self._ptr.size * 1.5))
+            nnz_cap = max(nnz, int(self._idx.size * 1.5))
+            if self._budget is not None:
+                self._budget(rows_cap * 56 + nnz_cap * 4 + n_rows * 16)
+            self._ptr = _grown(self._ptr, rows_cap, self._n + 1)
+            self._idx = _grown(self._idx, nnz_cap, self._nnz)
+            for name in ("_h2", "_key", "_count", "_payload"):
+                setattr(self, name, _grown(getattr(self, name), rows_cap - 1, self._n))
+
+    def add(self, indptr, indices, key, count=None, payload=None) -> np.ndarray:
+        """Merge a batch of rows.
+
+        Parameters
+        ----------
+        indptr : (B+1,) int and indices : (nnz,) int
+            The batch as CSR, column indices sorted within each row.
+        key : (B,) int64
+            Order key of every row (distinct over all batches).
+        count : (B,) int64, optional
+            Rows each stands for (default 1).
+        payload : (B,) int64, optional
+            Carried with the row of the smallest key (default 0).
+
+        Returns
+        -------
+        ids : (B,) int64
+            The distinct row every batch row was merged into (ids in order of arrival;
+            :meth:`finish` reorders them by key).
+        """
+        indptr = np.asarray(indptr, np.int64)
+        indices = np.asarray(indices, np.int32)
+        b = indptr.size - 1
+        key = np.asarray(key, np.int64)
+        count = np.ones(b, np.int64) if count is None else np.asarray(count, np.int64)
+        payload = np.zeros(b, np.int64) if payload is None else np.asarray(payload, np.int64)
+        if b == 0:
+            return np.zeros(0, np.int64)
+        if indices.size and (indices.min() < 0 or indices.max() >= self.n_cols):
+            raise InputError(f"indices: must lie in [0, {self.n_cols}), "
+                             f"got {indices.min()}..{indices.max()}")
+        # 1. identical rows within the batch: one representative each, counts summed, the
+        #    smallest key (and its payload) kept
+        keep, inverse = merge_identical_rows(indptr, indices)
+        g_count = np.bincount(inverse, weights=count, minlength=keep.size).astype(np.int64)
+        g_key = np.full(keep.size, np.iinfo(np.int64).max, np.int64)
+        np.minimum.at(g_key, inverse, key)
+        first = np.flatnonzero(key == g_key[inverse])
+        g_payload = np.zeros(keep.size, np.int64)
+        g_payload[inverse[first]] = payload[first]
+        h1, h2, lengths = _row_hashes(indptr, indices, self._w1, self._w2)
+        h1, h2 = h1[keep], h2[keep]
+        # 2. look every representative up among the distinct rows so far: candidates share
+        #    h1, then h2, then the rows are compared entry by entry
+        lo = np.searchsorted(self._sorted_h1, h1, side="left")
+        hi = np.searchsorted(self._sorted_h1, h1, side="right")
+        n_cand = hi - lo
+        g_id = np.full(keep.size, -1, np.int64)
+        if n_cand.any():
+            pair_g = np.repeat(np.arange(keep.size), n_cand)
+            offs = np.arange(pair_g.size) - np.repeat(np.cumsum(n_cand) - n_cand, n_cand)
+            pair_old = self._sorted_id[np.repeat(lo, n_cand) + offs]
+            ok = self._h2[pair_old] == h2[pair_g]
+            pair_g, pair_old = pair_g[ok], pair_old[ok]
+            ok = _rows_equal(indptr, indices, keep[pair_g],
+                             self._ptr, self._idx, pair_old)
+            g_id[pair_g[ok]] = pair_old[ok]  # distinct rows so far: at most one match each
+        old = np.flatnonzero(g_id >= 0)
+        if old.size:
+            ids = g_id[old]
+            self._count[ids] += g_count[old]
+            better = g_key[old] < self._key[ids]
+            self._key[ids[better]] = g_key[old[better]]
+            self._payload[ids[better]] = g_payload[old[better]]
+        new = np.flatnonzero(g_id < 0)
+        if new.size:
+            rows = keep[new]
+            new_len = lengths[rows]
+            self._reserve(self._n + new.size, self._nnz + int(new_len.sum()))
+            sel_ptr, sel_idx = take_rows(indptr, indices, rows)
+            self._idx[self._nnz:self._nnz + sel_idx.size] = sel_idx
+            self._ptr[self._n + 1:self._n + 1 + new.size] = self._nnz + sel_ptr[1:]
+            ids = np.arange(self._n, self._n + new.size, dtype=np.int64)
+            self._h2[ids] = h2[new]
+            self._key[ids] = g_key[new]
+            self._count[ids] = g_count[new]
+            self._payload[ids] = g_payload[new]
+            order = np.argsort(h1[new], kind="stable")
+            pos = np.searchsorted(self._sorted_h1, h1[new][order], side="right")
+            self._sorted_h1 = np.insert(self._sorted_h1, pos, h1[new][order])
+            self._sorted_id = np.insert(self._sorted_id, pos, ids[order])
+            g_id[new] = ids
+            self._n += new.size
+            self._nnz += int(sel_idx.size)
+        return g_id[inverse]
+
+    def finish(self):
+        """The distinct rows, ordered by their smallest key; the merger is empty afterwards.
+
+        Returns
+        -------
+        indptr : (R+1,) int64 and indices : (nnz,) int32
+            The distinct rows as CSR.
+        key, count, payload : (R,) int64
+            Smallest key, summed count and the payload of the smallest key of every row.
+        """
+        n, nnz = self._n, self._nnz
+        key, count, payload = self._key[:n].copy(), self._count[:n].copy(), self._payload[:n].copy()
+        if n > 1 and not np.all(key[1:] > key[:-1]):
+            order = np.argsort(key, kind="stable")
+            ptr, idx = take_rows(self._ptr[:n + 1], self._idx[:nnz], order)
+            key, count, payload = key[order], count[order], payload[order]
+        else:
+            # already in key order (chunks merged in order): shrink the buffers in place
+            # instead of copying them, so the end of a merge does not double its peak
+            ptr, idx = self._ptr, self._idx
+            self._ptr = self._idx = None
+            ptr.resize(n + 1, refcheck=False)
+            idx.resize(nnz, refcheck=False)
+        out = (ptr, idx, key, count, payload)
+        self.__init__(self.n_cols, budget=self._budget)  # the store is handed over: release it
+        return out
+
+
+def _grown(arr: np.ndarray, size: int, used: int) -> np.ndarray:
+    """``arr`` enlarged to ``size`` entries, in place where the allocator can (realloc)."""
+    if arr.base is None and arr.flags.owndata:
+        arr.resize(size, refcheck=False)
+        return arr
+    out = np.zeros(size, arr.dtype)
+    out[:used] = arr[:used]
+    return out
 
 
 @numba.njit(cache=True)

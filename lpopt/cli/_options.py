@@ -6,7 +6,7 @@ import click
 
 from ..solvers import METHODS
 
-__all__ = ["method_option", "workers_option", "time_limit_option"]
+__all__ = ["method_option", "workers_option", "scheduler_option", "time_limit_option"]
 
 
 class _MethodOption(click.Option):
@@ -33,6 +33,14 @@ def workers_option(default: int):
                         type=click.IntRange(min=1),
                         help="Processes that generate clauses in parallel (one trajectory "
                              "batch each; 1 runs in this process).")
+
+
+def scheduler_option(what: str = "Clause generation"):
+    return click.option("--scheduler", default=None, metavar="ADDRESS",
+                        help=f"{what} on Dask: 'local' starts a LocalCluster of --workers "
+                             "processes, an address (tcp://host:8786) or a scheduler file "
+                             "(*.json) uses a running cluster (default: "
+                             "$LPOPT_DASK_SCHEDULER, else lpopt's own process pool).")
 
 
 def time_limit_option(help_text: str = "Time limit of the solve [s] (default: no limit)."):

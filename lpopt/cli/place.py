@@ -33,7 +33,7 @@ from ..scenario import (
 from ..solvers import METHODS
 from ..verify import scenario_mismatch, verify_placement
 from . import EXIT_NO_PLACEMENT, EXIT_NO_SAFE_COVER, EXIT_VIOLATIONS, emit_json, main
-from ._options import method_option, time_limit_option, workers_option
+from ._options import method_option, scheduler_option, time_limit_option, workers_option
 
 _RGBD = click.option("--rgbd/--no-rgbd", default=None,
                      help="Use the RGB-D wall measurements (default: as the scenario says).")
@@ -54,16 +54,18 @@ def _scenario(name: str, rgbd):
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False),
               help="Coverage file to write (.npz).")
 @workers_option(1)
+@scheduler_option()
 @click.option("--reference", is_flag=True, help="Use the slow naive reference generator.")
 @_FORCE
 @_JSON
-def coverage_cmd(scenario, rgbd, out, workers, reference, force, as_json):
+def coverage_cmd(scenario, rgbd, out, workers, scheduler, reference, force, as_json):
     """Generate the clause (coverage) matrix of SCENARIO and save it as an .npz."""
     set_quiet(as_json)
     scen = _scenario(scenario, rgbd)
     guard_output(out, suffixes=(".npz",), inputs=scenario_input_files(scen),
                  same_kind=is_coverage_file, force=force)
-    cov = build_coverage(scen, workers=workers, reference=reference, show_progress=not as_json)
+    cov = build_coverage(scen, workers=workers, scheduler=scheduler, reference=reference,
+                         show_progress=not as_json)
     cov.save(out)
     summary = cov.summary()
     if as_json:
@@ -96,11 +98,12 @@ def coverage_cmd(scenario, rgbd, out, workers, reference, force, as_json):
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False),
               help="Placement CSV to write (candidate,x_m,y_m).")
 @workers_option(1)
+@scheduler_option()
 @click.option("--no-cache", is_flag=True, help="Rebuild the coverage matrix.")
 @_FORCE
 @_JSON
 def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, miss_prob, confidence, out,
-              workers, no_cache, force, as_json):
+              workers, scheduler, no_cache, force, as_json):
     """Place landmarks for SCENARIO and write them as CSV.
 
     Exit code 0 with a placement, 1 when the solver returns none, 4 when --miss-prob finds
@@ -113,7 +116,8 @@ def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, miss_prob, conf
     scen = _scenario(scenario, rgbd)
     guard_output(out, suffixes=(".csv",), inputs=scenario_input_files(scen),
                  same_kind=is_placement_csv, force=force)
-    cov = coverage_for(scen, workers=workers, use_cache=not no_cache, show_progress=not as_json)
+    cov = coverage_for(scen, workers=workers, scheduler=scheduler, use_cache=not no_cache,
+                       show_progress=not as_json)
     extra = {}
     search_status = None
     if miss_prob is not None:

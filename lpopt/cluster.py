@@ -1,0 +1,142 @@
+"""Running lpopt's independent tasks on a Dask cluster (``dask.distributed``).
+
+Clause generation (one task per chunk of trajectories, :mod:`lpopt.coverage`) and the
+table sweeps (one task per cell, :mod:`lpopt.tables`) run here when a scheduler is named:
+``--scheduler ADDRESS`` (``tcp://host:8786``, or a scheduler file ``*.json``), the
+environment variable :data:`SCHEDULER_ENV`, or ``local`` for a
+``LocalCluster(processes=True)`` of ``--workers`` single-threaded processes started for the
+run. Without one, lpopt uses its own process pool. The results do not depend on the engine.
+
+Every task is submitted with a bounded number in flight (:func:`run_tasks`), so neither the
+client nor the scheduler holds the inputs or results of all tasks at once. An interrupted
+run (KeyboardInterrupt, SIGTERM turned into ``SystemExit``, any error) cancels every future
+it submitted before the exception leaves: the scheduler forgets the tasks, and a
+``LocalCluster`` started for the run is closed with its worker processes.
+
+``distributed`` is imported only when a scheduler is used (it costs about 0.5 s).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+from collections.abc import Callable, Iterable, Iterator
+
+from .errors import InputError
+
+__all__ = ["SCHEDULER_ENV", "LOCAL", "resolve_scheduler", "dask_client", "run_tasks"]
+
+log = logging.getLogger(__name__)
+
+#: Environment variable naming the Dask scheduler to use when ``--scheduler`` is not given.
+SCHEDULER_ENV = "LPOPT_DASK_SCHEDULER"
+#: The scheduler value that starts a LocalCluster for the run.
+LOCAL = "local"
+
+
+def _distributed():
+    import distributed  # heavy optional engine: only runs that name a scheduler pay for it
+
+    return distributed
+
+
+def resolve_scheduler(scheduler: str | None) -> str | None:
+    """The scheduler a run uses: ``scheduler``, else :data:`SCHEDULER_ENV`, else None.
+
+    Returns None (lpopt's own process pool), :data:`LOCAL`, a scheduler address or the
+    path of a scheduler file. An empty string means None.
+    """
+    value = scheduler if scheduler is not None else os.environ.get(SCHEDULER_ENV, "")
+    value = (value or "").strip()
+    if not value:
+        return None
+    if value == LOCAL or value.endswith(".json") or "://" in value or ":" in value:
+        return value
+    raise InputError(f"scheduler: must be 'local', a scheduler address such as "
+                     f"tcp://host:8786 or a scheduler file *.json, got {value!r}"
+                     + (f" (from {SCHEDULER_ENV})" if scheduler is None else ""))
+
+
+@contextlib.contextmanager
+def dask_client(scheduler: str, *, workers: int = 1) -> Iterator:
+    """A ``distributed.Client`` on ``scheduler`` (see :func:`resolve_scheduler`).
+
+    ``local`` starts a ``LocalCluster`` of ``workers`` processes with one thread each (no
+    dashboard) and closes it, workers included, when the block ends however it ends. An
+    address or scheduler file connects to a running cluster and only closes the client.
+    """
+    distributed = _distributed()
+    cluster = None
+    try:
+        if scheduler == LOCAL:
+            cluster = distributed.LocalCluster(
+                n_workers=int(workers), threads_per_worker=1, processes=True,
+                dashboard_address=None, silence_logs=logging.ERROR)
+            client = distributed.Client(cluster)
+        elif scheduler.endswith(".json"):
+            client = distributed.Client(scheduler_file=scheduler)
+        else:
+            client = distributed.Client(scheduler)
+    except OSError as exc:
+        if cluster is not None:
+            cluster.close()
+        raise InputError(f"scheduler {scheduler!r}: cannot connect ({exc})") from exc
+    try:
+        yield client
+    finally:
+        with contextlib.suppress(Exception):
+            client.close()
+        if cluster is not None:
+            with contextlib.suppress(Exception):
+                cluster.close()
+
+
+def run_tasks(client, fn: Callable, args: Iterable[tuple], on_result: Callable, *,
+              window: int, ordered: bool = False) -> None:
+    """Run ``fn(*a)`` for every ``a`` of ``args`` on ``client``, ``window`` at a time.
+
+    ``on_result(i, result)`` is called in the calling thread as each task finishes (in
+    submission order when ``ordered``), so results can be merged and dropped as they come.
+    Tasks are submitted with ``pure=False`` (no hashing of their inputs) and at most
+    ``window`` are in flight. On any exception, KeyboardInterrupt and SystemExit included,
+    every submitted future is cancelled (``force=True``) before the exception propagates.
+    """
+    distributed = _distributed()
+    it = iter(enumerate(args))
+    pending: dict = {}  # future -> task index
+    done: dict = {}  # finished out of order, waiting for their turn (ordered only)
+    next_out = 0
+
+    def submit_one() -> bool:
+        try:
+            i, a = next(it)
+        except StopIteration:
+            return False
+        pending[client.submit(fn, *a, pure=False)] = i
+        return True
+
+    try:
+        while len(pending) < max(1, window) and submit_one():
+            pass
+        ac = distributed.as_completed(list(pending))
+        for fut in ac:
+            i = pending.pop(fut)
+            result = fut.result()
+            fut.release()
+            if ordered:
+                done[i] = result
+                while next_out in done:
+                    on_result(next_out, done.pop(next_out))
+                    next_out += 1
+            else:
+                on_result(i, result)
+            if submit_one():
+                ac.add(next(reversed(pending)))
+    except BaseException:
+        futures = list(pending)
+        if futures:
+            log.info("cancelling %d Dask task(s)", len(futures))
+            with contextlib.suppress(Exception):
+                client.cancel(futures, force=True)
+        raise
