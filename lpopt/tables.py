@@ -15,6 +15,8 @@ DISI building map is not available.
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import json
 import logging
 import time
@@ -25,6 +27,7 @@ import numpy as np
 import pandas as pd
 
 from ._io import atomic_files, progress
+from .cluster import dask_client, resolve_scheduler, run_tasks
 from .coverage import CoverageResult
 from .errors import InputError
 from .placement import (
@@ -46,7 +49,8 @@ from .scenario import (
 )
 from .zeta import zeta
 
-__all__ = ["TABLES", "TableSpec", "TableRun", "paper_counts", "run_table", "write_table",
+__all__ = ["TABLES", "TableSpec", "TableRun", "paper_counts", "run_table", "table_cell",
+           "write_table",
            "make_figures", "cover_searches", "COLUMNS"]
 
 log = logging.getLogger(__name__)
@@ -144,9 +148,67 @@ class TableRun:
         return np.zeros((0, 2)) if sel is None else cands[np.asarray(sel, dtype=int)]
 
 
+def table_cell(cov: CoverageResult, n: int, *, sensors: str, scenario_name: str, paper=None,
+               coverage_s: float, seed: int, time_limit_s: float, use_cache: bool,
+               cache_dir) -> tuple[dict, dict]:
+    """One cell of a table: every method on the coverage ``cov`` at cover factor ``n``.
+
+    A plain function of picklable arguments, so that a sweep can run its cells as tasks on
+    a Dask cluster (:func:`run_table` with ``scheduler``).
+
+    Returns
+    -------
+    row : dict
+        The cell's row (:data:`COLUMNS`).
+    placements : dict
+        ``column -> selected`` candidate indices (None: no placement).
+    """
+    placements = {}
+    row = {"scenario": scenario_name, "sensors": sensors, "cover_n": int(n), "paper": paper,
+           "n_candidates": cov.n_candidates, "n_clauses": cov.n_clauses,
+           "coverage_s": round(coverage_s, 3), "seed": seed}
+    prepared = prepare_cover(cov, int(n))
+    cached = {"use_cache": use_cache, "cache_dir": cache_dir, "prepared": prepared}
+    for col, method in _HEURISTICS.items():
+        out = place_on_coverage(cov, method=method, seed=seed,
+                                options=_OPTIONS.get(method), **cached)
+        row[col] = None if out.placement.selected is None else len(out.placement.selected)
+        row[f"{col}_s"] = round(out.placement.runtime_s, 4)
+        placements[col] = out.placement.selected
+        if col == "lp_round":
+            row["lp_bound"] = out.placement.lower_bound
+        if col == "lagrangian":
+            row["lagrangian_bound"] = out.placement.lower_bound
+    ex = place_on_coverage(cov, method=_EXACT, seed=seed, time_limit=time_limit_s, **cached)
+    pl = ex.placement
+    row["ilp"] = None if pl.selected is None else len(pl.selected)
+    row["ilp_status"] = pl.status.name
+    row["ilp_s"] = round(pl.runtime_s, 4)
+    # the best certified bound of the cell: HiGHS's, the LP's or the Lagrangian's
+    bounds = [b for b in (pl.lower_bound, row["lp_bound"], row["lagrangian_bound"])
+              if b is not None]
+    best = max(bounds) if bounds else None
+    if best is not None and row["ilp"] is not None:
+        best = min(best, float(row["ilp"]))  # a bound above a feasible cost is rounding
+    row["best_bound"] = None if best is None else round(float(best), 4)
+    row["ilp_gap_pct"] = (None if best is None or not row["ilp"] else
+                          round(100.0 * max(0.0, row["ilp"] - best) / row["ilp"], 3))
+    row["n_rows_reduced"] = ex.n_rows
+    row["n_capped"] = ex.n_capped
+    placements["ilp"] = pl.selected
+    if row["ilp"] and row["greedy"] is not None:
+        row["gap_greedy_pct"] = round(100.0 * (row["greedy"] - row["ilp"]) / row["ilp"], 2)
+    else:
+        row["gap_greedy_pct"] = None
+    for key in ("lp_bound", "lagrangian_bound"):
+        if row[key] is not None:
+            row[key] = round(float(row[key]), 4)
+    return row, placements
+
+
 def run_table(table: str, *, scenario: Scenario | None = None, cover_factors=range(1, 8),
-              workers: int = 2, use_cache: bool = True, cache_dir=None,
-              time_limit_s: float = 60.0, seed: int = 0,
+              workers: int = 2, scheduler: str | None = None, use_cache: bool = True,
+              cache_dir=None, time_limit_s: float = 60.0, seed: int = 0,
               show_progress: bool = True) -> TableRun:
     """Compute one table.
 
@@ -157,7 +219,12 @@ def run_table(table: str, *, scenario: Scenario | None = None, cover_factors=ran
         Override the table's built-in scenario (tests use a small one).
     cover_factors : iterable of int
     workers : int
-        Processes for clause generation.
+        Processes for clause generation (and the size of a Dask LocalCluster).
+    scheduler : str, optional
+        Run clause generation and the cells (sensors x n, every method of a cell in one
+        task) on Dask (:func:`lpopt.cluster.resolve_scheduler`; default
+        ``$LPOPT_DASK_SCHEDULER``, else clause generation on lpopt's pool and the cells in
+        this process). The table does not depend on it, save the timing columns.
     use_cache, cache_dir
         Coverage and solve caches (:func:`lpopt.placement.coverage_for`,
         :func:`lpopt.cache.solve_path`).
@@ -174,63 +241,65 @@ def run_table(table: str, *, scenario: Scenario | None = None, cover_factors=ran
         raise InputError(f"table must be one of {sorted(TABLES)}, got {table!r}")
     spec = TABLES[table]
     base = scenario if scenario is not None else load_scenario(spec.scenario)
+    scheduler = resolve_scheduler(scheduler)
+    with contextlib.ExitStack() as stack:
+        client = (stack.enter_context(dask_client(scheduler, workers=workers))
+                  if scheduler is not None else None)
+        return _run_table(spec, base, list(cover_factors), workers=workers, client=client,
+                          use_cache=use_cache, cache_dir=cache_dir, time_limit_s=time_limit_s,
+                          seed=seed, show_progress=show_progress)
+
+
+def _run_table(spec: TableSpec, base: Scenario, cover_factors: list, *, workers: int, client,
+               use_cache: bool, cache_dir, time_limit_s: float, seed: int,
+               show_progress: bool) -> TableRun:
     paper = _paper_lookup(spec)
     t0 = time.perf_counter()
     env = build_environment(base)
     env_s = time.perf_counter() - t0
+    # clause generation joins the run's cluster by its address (a LocalCluster started
+    # for the run is shared, not started again)
+    address = client.scheduler_info()["address"] if client is not None else None
     rows, placements, scenarios, coverages = [], {}, {}, {}
     for sensors, rgbd in (("no_rgbd", False), ("rgbd", True)):
         scen = with_sensors(base, rgbd)
         scenarios[sensors] = scen
         t0 = time.perf_counter()
-        cov = coverage_for(scen, env=env, workers=workers, use_cache=use_cache,
-                           cache_dir=cache_dir, show_progress=show_progress)
+        cov = coverage_for(scen, env=env, workers=workers, scheduler=address,
+                           use_cache=use_cache, cache_dir=cache_dir,
+                           show_progress=show_progress)
         coverage_s = time.perf_counter() - t0
         coverages[sensors] = cov
-        for n in progress(list(cover_factors), desc=f"{table} {sensors}", unit="n",
-                          enabled=show_progress):
-            row = {"scenario": base.name, "sensors": sensors, "cover_n": int(n),
-                   "paper": paper.get((sensors, int(n))), "n_candidates": cov.n_candidates,
-                   "n_clauses": cov.n_clauses, "coverage_s": round(coverage_s, 3),
-                   "seed": seed}
-            prepared = prepare_cover(cov, int(n))
-            cached = {"use_cache": use_cache, "cache_dir": cache_dir, "prepared": prepared}
-            for col, method in _HEURISTICS.items():
-                out = place_on_coverage(cov, method=method, seed=seed,
-                                        options=_OPTIONS.get(method), **cached)
-                row[col] = None if out.placement.selected is None else len(out.placement.selected)
-                row[f"{col}_s"] = round(out.placement.runtime_s, 4)
-                placements[(sensors, int(n), col)] = out.placement.selected
-                if col == "lp_round":
-                    row["lp_bound"] = out.placement.lower_bound
-                if col == "lagrangian":
-                    row["lagrangian_bound"] = out.placement.lower_bound
-            ex = place_on_coverage(cov, method=_EXACT, seed=seed, time_limit=time_limit_s,
-                                   **cached)
-            pl = ex.placement
-            row["ilp"] = None if pl.selected is None else len(pl.selected)
-            row["ilp_status"] = pl.status.name
-            row["ilp_s"] = round(pl.runtime_s, 4)
-            # the best certified bound of the cell: HiGHS's, the LP's or the Lagrangian's
-            bounds = [b for b in (pl.lower_bound, row["lp_bound"], row["lagrangian_bound"])
-                      if b is not None]
-            best = max(bounds) if bounds else None
-            if best is not None and row["ilp"] is not None:
-                best = min(best, float(row["ilp"]))  # a bound above a feasible cost is rounding
-            row["best_bound"] = None if best is None else round(float(best), 4)
-            row["ilp_gap_pct"] = (None if best is None or not row["ilp"] else
-                                  round(100.0 * max(0.0, row["ilp"] - best) / row["ilp"], 3))
-            row["n_rows_reduced"] = ex.n_rows
-            row["n_capped"] = ex.n_capped
-            placements[(sensors, int(n), "ilp")] = pl.selected
-            if row["ilp"] and row["greedy"] is not None:
-                row["gap_greedy_pct"] = round(100.0 * (row["greedy"] - row["ilp"]) / row["ilp"], 2)
-            else:
-                row["gap_greedy_pct"] = None
-            for key in ("lp_bound", "lagrangian_bound"):
-                if row[key] is not None:
-                    row[key] = round(float(row[key]), 4)
+        kwargs = {"sensors": sensors, "scenario_name": base.name, "coverage_s": coverage_s,
+                  "seed": seed, "time_limit_s": time_limit_s, "use_cache": use_cache,
+                  "cache_dir": cache_dir}
+        bar = progress(total=len(cover_factors), desc=f"{spec.key} {sensors}", unit="n",
+                       enabled=show_progress)
+
+        def collect(i, result, sensors=sensors, bar=bar):
+            row, cell = result
             rows.append(row)
+            for col, sel in cell.items():
+                placements[(sensors, row["cover_n"], col)] = sel
+            bar.update(1)
+
+        try:
+            if client is None:
+                for i, n in enumerate(cover_factors):
+                    collect(i, table_cell(cov, n, paper=paper.get((sensors, int(n))),
+                                          **kwargs))
+            else:
+                cov_f = client.scatter(cov, broadcast=True, hash=False)
+                run_tasks(client, functools.partial(table_cell, **kwargs),
+                          [(cov_f, n) for n in cover_factors], collect,
+                          window=2 * max(1, sum(client.nthreads().values())), ordered=True)
+                # paper counts are looked up here, not shipped with the task
+                for row in rows:
+                    if row["sensors"] == sensors:
+                        row["paper"] = paper.get((sensors, row["cover_n"]))
+                client.cancel([cov_f], force=True)
+        finally:
+            bar.close()
     df = pd.DataFrame(rows, columns=COLUMNS)
     for col in ("paper", "greedy", "greedy_prune", "lp_round", "lagrangian", "ilp"):
         df[col] = df[col].astype("Int64")  # counts stay integers next to missing cells

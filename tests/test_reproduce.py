@@ -211,3 +211,23 @@ def test_cache_key_follows_parameters_and_map_content(tmp_path):
     data[-1] ^= 0xFF
     pgm.write_bytes(bytes(data))
     assert coverage_path(load_scenario(toml), tmp_path) != before
+
+
+def test_table_on_a_dask_local_cluster_is_the_same_table(small_table, tmp_path):
+    pytest.importorskip("distributed")
+    df, run, _, _ = small_table
+    dask_run = run_table("table3", scenario=run.base, cover_factors=(1, 2, 5), workers=2,
+                         scheduler="local", cache_dir=tmp_path / "cache", time_limit_s=30,
+                         show_progress=False)
+    timing = [c for c in COLUMNS if c.endswith("_s")]
+    pd.testing.assert_frame_equal(dask_run.frame.drop(columns=timing),
+                                  df.drop(columns=timing))
+    for key, sel in run.placements.items():
+        got = dask_run.placements[key]
+        assert (sel is None) == (got is None)
+        if sel is not None:
+            np.testing.assert_array_equal(np.sort(got), np.sort(sel))
+    for sensors, cov in run.coverages.items():
+        other = dask_run.coverages[sensors]
+        assert (cov.problem.matrix != other.problem.matrix).nnz == 0
+        np.testing.assert_array_equal(cov.clause_multiplicity, other.clause_multiplicity)

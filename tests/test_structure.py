@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[1] / "lpopt"
 #: Bottom to top; a name ending in ".*" stands for a package and all its modules.
 LAYERS = [
     ("core", ["lpopt", "lpopt.errors", "lpopt._io", "lpopt.checks", "lpopt.config",
-              "lpopt.provenance"]),
+              "lpopt.provenance", "lpopt.cluster"]),
     ("problem", ["lpopt.problem", "lpopt.reduce", "lpopt.problem_io", "lpopt.orlib",
                  "lpopt.zeta"]),
     ("solvers", ["lpopt.solvers.*"]),
@@ -34,7 +34,8 @@ LAYERS = [
 ]
 
 # The only imports allowed inside functions: optional heavy dependencies, each commented.
-LOCAL_IMPORTS_ALLOWED = {"cvxpy", "skimage", "skimage.morphology", "skimage.segmentation"}
+LOCAL_IMPORTS_ALLOWED = {"cvxpy", "skimage", "skimage.morphology", "skimage.segmentation",
+                         "distributed"}
 
 
 def _modules() -> dict[str, Path]:
@@ -143,7 +144,7 @@ def test_function_local_imports_are_few_and_for_heavy_optional_dependencies():
                     i -= 1
                     commented = lines[i].strip().startswith("#")
                 local.append((mod, node.lineno, names, commented))
-    assert len({(mod, line) for mod, line, _, _ in local}) <= 6, local
+    assert len({(mod, line) for mod, line, _, _ in local}) <= 7, local
     for mod, line, names, commented in local:
         assert set(names) <= LOCAL_IMPORTS_ALLOWED, f"{mod}:{line} imports {names} locally"
         assert commented, f"{mod}:{line}: a local import needs a comment saying why"

@@ -9,7 +9,7 @@ import click
 from .._io import set_quiet
 from ..tables import make_figures, run_table, write_table
 from . import emit_json, main
-from ._options import workers_option
+from ._options import scheduler_option, workers_option
 
 
 @main.command("reproduce")
@@ -17,6 +17,7 @@ from ._options import workers_option
 @click.option("--out", "out_dir", default="results", show_default=True,
               type=click.Path(file_okay=False), help="Folder for the CSV, LaTeX and PNG files.")
 @workers_option(2)
+@scheduler_option("Clause generation and the table cells")
 @click.option("--time-limit", "time_limit_s", default=60.0, show_default=True,
               type=click.FloatRange(min=0, min_open=True),
               help="Time limit of each exact solve [s].")
@@ -25,14 +26,14 @@ from ._options import workers_option
 @click.option("--no-figures", is_flag=True, help="Tables only.")
 @click.option("--json", "as_json", is_flag=True,
               help="Print one JSON object (files and timings).")
-def reproduce_cmd(what, out_dir, workers, time_limit_s, seed, no_cache, no_figures, as_json):
+def reproduce_cmd(what, out_dir, workers, scheduler, time_limit_s, seed, no_cache, no_figures, as_json):
     """Recompute the seed's Table III (corridor) and/or Table IV (Willow) with exact optima."""
     set_quiet(as_json)
     tables = ["table3", "table4"] if what == "all" else [what]
     report = {}
     for table in tables:
         t0 = time.perf_counter()
-        run = run_table(table, workers=workers, use_cache=not no_cache,
+        run = run_table(table, workers=workers, scheduler=scheduler, use_cache=not no_cache,
                         time_limit_s=time_limit_s, seed=seed, show_progress=not as_json)
         df = run.frame
         files = write_table(run, out_dir)
