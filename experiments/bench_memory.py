@@ -104,6 +104,15 @@ class Sampler(threading.Thread):
             time.sleep(self.period_s)
 
 
+def _cpu_s() -> float:
+    """CPU seconds of this process and of its finished children (the pool's workers)."""
+    import resource
+
+    me = resource.getrusage(resource.RUSAGE_SELF)
+    ch = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + ch.ru_utime + ch.ru_stime
+
+
 def driver(scenario: str, workers: int, scheduler: str | None) -> None:
     """Build the environment, then the coverage; phases and figures as JSON lines."""
     from lpopt.coverage import build_coverage
@@ -114,12 +123,16 @@ def driver(scenario: str, workers: int, scheduler: str | None) -> None:
     t0 = time.perf_counter()
     env = build_environment(scen)
     env_s = time.perf_counter() - t0
+    env_cpu_s = _cpu_s()
     print(json.dumps({"phase": "coverage"}), flush=True)
     t0 = time.perf_counter()
+    cpu0 = _cpu_s()
     cov = build_coverage(scen, env=env, workers=workers, scheduler=scheduler,
                          show_progress=False)
     cov_s = time.perf_counter() - t0
+    cov_cpu_s = _cpu_s() - cpu0
     print(json.dumps({"phase": "done", "env_s": env_s, "coverage_s": cov_s,
+                      "env_cpu_s": env_cpu_s, "coverage_cpu_s": cov_cpu_s,
                       "n_candidates": cov.n_candidates, "n_trajectories": cov.n_trajectories,
                       "n_steps": int(sum(t.n_steps for t in env.trajectories)),
                       "n_clauses_raw": cov.n_clauses_raw, "n_clauses": cov.n_clauses,
@@ -157,6 +170,7 @@ def measure(size: int, paths: int, seed: int, workers: int, scheduler: str | Non
         "n_paths": paths, "n_steps": out["n_steps"], "workers": workers,
         "engine": scheduler or "pool", "env_s": round(out["env_s"], 2),
         "coverage_s": round(out["coverage_s"], 2),
+        "env_cpu_s": round(out["env_cpu_s"], 1), "coverage_cpu_s": round(out["coverage_cpu_s"], 1),
         "wall_s": round(time.perf_counter() - t0, 2),
         "peak_rss_env_gb": round(peaks.get("environment", [0, 0])[0] / 1e9, 3),
         "peak_rss_coverage_gb": round(peaks.get("coverage", [0, 0])[0] / 1e9, 3),

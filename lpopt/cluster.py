@@ -14,18 +14,29 @@ it submitted before the exception leaves: the scheduler forgets the tasks, and a
 ``LocalCluster`` started for the run is closed with its worker processes.
 
 ``distributed`` is imported only when a scheduler is used (it costs about 0.5 s).
+
+The initializer of lpopt's own process-pool workers (:func:`worker_init`) is here too: a
+module that imports nothing heavy, so that a spawned worker is tied to its parent before it
+imports the clause stack.
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import ctypes.util
 import logging
 import os
+import signal
+import sys
+import threading
+import time
 from collections.abc import Callable, Iterable, Iterator
 
 from .errors import InputError
 
-__all__ = ["SCHEDULER_ENV", "LOCAL", "resolve_scheduler", "dask_client", "run_tasks"]
+__all__ = ["SCHEDULER_ENV", "LOCAL", "resolve_scheduler", "dask_client", "run_tasks",
+           "worker_init"]
 
 log = logging.getLogger(__name__)
 
@@ -140,3 +151,45 @@ def run_tasks(client, fn: Callable, args: Iterable[tuple], on_result: Callable, 
             with contextlib.suppress(Exception):
                 client.cancel(futures, force=True)
         raise
+
+
+#: Linux prctl option: the signal a process gets when its parent dies (<linux/prctl.h>).
+_PR_SET_PDEATHSIG = 1
+#: Seconds between the fallback watchdog's checks that the parent is still there.
+_WATCHDOG_PERIOD_S = 0.5
+
+
+def _set_parent_death_signal() -> bool:
+    """Ask Linux to SIGKILL this process when its parent dies; False where unsupported."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        return libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _watch_parent(parent_pid: int) -> None:
+    while True:
+        if os.getppid() != parent_pid:
+            os._exit(1)
+        time.sleep(_WATCHDOG_PERIOD_S)
+
+
+def worker_init(parent_pid: int) -> None:
+    """Initializer of every process-pool worker: end when the parent ends, whatever kills it.
+
+    On Linux the kernel SIGKILLs the worker when its parent dies (``PR_SET_PDEATHSIG``); a
+    daemon thread that exits when ``os.getppid()`` changes (the worker was re-parented)
+    covers other systems. The parent may have died before the prctl took effect, hence the
+    check right after it. Ctrl-C reaches the whole process group: the workers ignore it and
+    the parent stops them. SIGTERM ends a worker at once.
+    """
+    _set_parent_death_signal()
+    if os.getppid() != parent_pid:
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent_pid,), name="lpopt-parent-watch",
+                     daemon=True).start()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler, inherited by fork

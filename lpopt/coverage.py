@@ -19,13 +19,10 @@ Two implementations of the same semantics live here:
 from __future__ import annotations
 
 import contextlib
-import ctypes
-import ctypes.util
 import logging
 import multiprocessing as mp
 import os
 import signal
-import sys
 import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -36,8 +33,8 @@ import scipy.sparse as sp
 
 from . import _kernels
 from ._io import progress
-from .checks import check_memory
-from .cluster import dask_client, resolve_scheduler, run_tasks
+from .checks import check_memory, release_free_memory
+from .cluster import dask_client, resolve_scheduler, run_tasks, worker_init
 from .config import CameraConfig, NoiseConfig, PlacementConfig, RgbdConfig, RobotConfig
 from .errors import InfeasibleBoundError, InputError
 from .geometry.trajectories import Trajectory
@@ -435,48 +432,6 @@ def setup_from_environment(env: Environment, scenario: Scenario) -> SensorSetup:
     )
 
 
-#: Linux prctl option: the signal a process gets when its parent dies (<linux/prctl.h>).
-_PR_SET_PDEATHSIG = 1
-#: Seconds between the fallback watchdog's checks that the parent is still there.
-_WATCHDOG_PERIOD_S = 0.5
-
-
-def _set_parent_death_signal() -> bool:
-    """Ask Linux to SIGKILL this process when its parent dies; False where unsupported."""
-    if not sys.platform.startswith("linux"):
-        return False
-    try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
-        return libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0
-    except (OSError, AttributeError):
-        return False
-
-
-def _watch_parent(parent_pid: int) -> None:
-    while True:
-        if os.getppid() != parent_pid:
-            os._exit(1)
-        time.sleep(_WATCHDOG_PERIOD_S)
-
-
-def _worker_init(parent_pid: int) -> None:
-    """Initializer of every clause worker: end when the parent ends, whatever kills it.
-
-    On Linux the kernel SIGKILLs the worker when its parent dies (``PR_SET_PDEATHSIG``); a
-    daemon thread that exits when ``os.getppid()`` changes (the worker was re-parented)
-    covers other systems. The parent may have died before the prctl took effect, hence the
-    check right after it. Ctrl-C reaches the whole process group: the workers ignore it and
-    the parent stops them. SIGTERM ends a worker at once.
-    """
-    _set_parent_death_signal()
-    if os.getppid() != parent_pid:
-        os._exit(1)
-    threading.Thread(target=_watch_parent, args=(parent_pid,), name="lpopt-parent-watch",
-                     daemon=True).start()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler, inherited by fork
-
-
 class _Terminated(SystemExit):
     """SIGTERM during clause generation, as a normal exit (code 128 + 15)."""
 
@@ -529,10 +484,12 @@ def _run_pool(job: ClauseJob, tasks: list, workers: int, on_result) -> None:
 
     Spawned, not forked: a worker starts from a fresh interpreter instead of a copy of the
     parent (its environment, trajectories and merged clauses), so the memory of all
-    processes together does not count the parent's arrays once per worker.
+    processes together does not count the parent's arrays once per worker. Its initializer
+    (:func:`lpopt.cluster.worker_init`) lives in a module that imports nothing heavy, so it
+    ties the worker to its parent before the worker imports the clause stack.
     """
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                               initializer=_worker_init, initargs=(os.getpid(),))
+                               initializer=worker_init, initargs=(os.getpid(),))
     it = iter(tasks)
     pending: set = set()
 
@@ -674,6 +631,7 @@ def build_coverage(scenario: Scenario, *, env: Environment | None = None, worker
         workers = min(workers, max(n_traj, 1), os.cpu_count() or 1)
     parts = clause_memory(trajs, setup, workers, chunk_steps=chunk_steps)
     check_memory(parts, "clause generation")
+    release_free_memory()  # what building the environment freed, before workers start
     bounds = chunk_bounds([t.n_steps for t in trajs], workers=workers, chunk_steps=chunk_steps)
     tasks = [(lo, trajs[lo:hi]) for lo, hi in bounds]
     n_cand = int(setup.candidates.shape[0])
