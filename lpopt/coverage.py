@@ -14,6 +14,13 @@ Two implementations of the same semantics live here:
   of a trajectory propagated together, sequential scalar Kalman updates;
 - :func:`trajectory_clauses_reference` — the naive per-start loop in numpy with the stacked
   Joseph-form update and Python set unions, kept for tests and benchmarks.
+
+:func:`build_coverage` runs the trajectories in chunks of about :data:`CHUNK_STEPS` steps
+(:meth:`ClauseJob.run_chunk`, in this process, lpopt's spawned process pool or on a Dask
+cluster, :mod:`lpopt.cluster`); each chunk's clauses are merged where they are made and
+every chunk result is merged into the distinct clauses so far as it arrives
+(:class:`lpopt.reduce.RowMerger`), so memory does not grow with the number of trajectories
+beyond the merged matrix, and the matrix is the same whatever the chunks and engine.
 """
 
 from __future__ import annotations
