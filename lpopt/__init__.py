@@ -1,7 +1,10 @@
 """lpopt: minimum landmark placement for indoor positioning with optimality gaps.
 
 The public names are imported lazily so that ``import lpopt`` stays cheap and the solvers
-never pull in the geometry stack. The missed-detection probability is the module
+never pull in the geometry stack. For a scenario, ``lpopt.coverage_for`` (the cached clause
+matrix) and ``lpopt.place`` (cover factor, the exact reductions, a solver, the answer in
+candidate indices; the same as :func:`lpopt.placement.place_on_coverage`) are the pipeline
+of ``lpopt place``; ``lpopt.solve`` solves a bare problem as given, without reductions. The missed-detection probability is the module
 :mod:`lpopt.zeta` (``lpopt.zeta.zeta(m, n, miss_prob)``).
 """
 
@@ -37,6 +40,16 @@ _EXPORTS = {
     "Trajectory": "lpopt.geometry",
     "build_coverage": "lpopt.coverage",
     "verify_placement": "lpopt.verify",
+    "trace_trajectory": "lpopt.verify",
+    # the pipeline of `lpopt place`: cached coverage, cover factor, exact reductions, solve
+    "coverage_for": "lpopt.placement",
+    "place_on_coverage": "lpopt.placement",
+    "place": ("lpopt.placement", "place_on_coverage"),
+    "prepare_cover": "lpopt.placement",
+    "PlaceOutcome": "lpopt.placement",
+    "read_placement_csv": "lpopt.placement",
+    "write_placement_csv": "lpopt.placement",
+    "marker_table": "lpopt.markers",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]
@@ -44,5 +57,7 @@ __all__ = sorted(_EXPORTS) + ["__version__"]
 
 def __getattr__(name: str):
     if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
+        where = _EXPORTS[name]
+        module, attr = where if isinstance(where, tuple) else (where, name)
+        return getattr(importlib.import_module(module), attr)
     raise AttributeError(f"module 'lpopt' has no attribute {name!r}")

@@ -37,6 +37,7 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
+from .checks import check_memory
 from .config import (
     CameraConfig,
     NoiseConfig,
@@ -47,7 +48,6 @@ from .config import (
     _Section,
     section_from_mapping,
 )
-from .checks import check_memory
 from .errors import InputError
 from .geometry import (
     candidate_grid,
@@ -61,7 +61,11 @@ from .geometry import (
 from .geometry.candidates import grid_spacing
 from .geometry.generate import generate_plan
 from .geometry.rmf import WALL_THICKNESS_M, load_rmf_building
-from .geometry.trajectories import check_in_free_space, lane_trajectories, room_reachability
+from .geometry.trajectories import (
+    check_in_free_space,
+    lane_trajectories,
+    room_reachability,
+)
 
 __all__ = ["FloorplanConfig", "TrajectoriesConfig", "Scenario", "Environment", "load_scenario",
            "list_scenarios", "build_environment", "load_floorplan", "make_trajectories",

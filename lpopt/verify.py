@@ -30,7 +30,7 @@ from .sensors.models import camera_rows
 from .sensors.visibility import visibility_along
 
 __all__ = ["TrajectoryCheck", "VerifyResult", "verify_placement", "landmark_encounters",
-           "scenario_mismatch"]
+           "scenario_mismatch", "Trace", "trace_trajectory"]
 
 log = logging.getLogger(__name__)
 
@@ -196,37 +196,127 @@ def verify_placement(scenario: Scenario, landmarks_xy, *, env: Environment | Non
     vis_all, offsets = visibility_along(env.trajectories, lm, env.plan.walls, scenario.camera)
     for i, traj in enumerate(progress(env.trajectories, desc="verify", unit="traj",
                                       enabled=show_progress)):
-        states = trajectory_states(traj)
-        K = states.shape[0]
-        lin = linearise(states, traj.ts_s, scenario.robot, scenario.noise,
-                        walls=walls if use_walls else None,
-                        rgbd=scenario.rgbd if use_walls else None)
-        P0 = reset_covariances(states[:1, 2], scenario.robot, scenario.noise, scenario.camera)[0]
         vis = sp.csr_matrix(vis_all[offsets[i]:offsets[i + 1]], dtype=bool)
-        steps, lms, enc, n_enc = landmark_encounters(vis)
-        H, var = _camera_rows_for(states, steps, lm[lms], scenario.camera)
-        f_all = _trace(lin, P0, K, steps, H, var, np.ones(steps.size, bool))
+        prop = _Propagation(scenario, traj, lm, vis, walls if use_walls else None)
+        f_all = prop.trace()
         rate = None
         if runs > 0:
             bad = 0
             for _ in range(runs):
-                hit = rng.random(n_enc) >= miss_prob
-                f = _trace(lin, P0, K, steps, H, var, hit[enc])
+                hit = rng.random(prop.n_encounters) >= miss_prob
+                f = prop.trace(hit[prop.encounter])
                 bad += bool(np.max(f) > xi)
             rate = bad / runs
-        over = np.flatnonzero(f_all > xi)
-        first = None
-        if over.size:
-            k = int(over[0])
-            first = {"step": k, "t_s": k * float(traj.ts_s), "x_m": float(states[k, 0]),
-                     "y_m": float(states[k, 1]),
-                     "theta_deg": float(np.degrees(states[k, 2])),
-                     "uncertainty_m": float(f_all[k])}
-        checks.append(TrajectoryCheck(float(np.max(f_all)), int(np.unique(lms).size), n_enc,
-                                      rate, first))
+        checks.append(TrajectoryCheck(float(np.max(f_all)), int(np.unique(prop.landmarks).size),
+                                      prop.n_encounters, rate,
+                                      _first_violation(f_all, xi, prop.states, traj.ts_s)))
     return VerifyResult(tuple(checks), xi, float(miss_prob), int(runs),
                         seed if isinstance(seed, (int, type(None))) else None,
                         time.perf_counter() - t0)
+
+
+class _Propagation:
+    """The full EKF of one trajectory with the placed landmarks: set up once, traced often."""
+
+    def __init__(self, scenario: Scenario, traj, lm: np.ndarray, vis: sp.csr_matrix, walls):
+        self.states = trajectory_states(traj)
+        self.K = self.states.shape[0]
+        self.lin = linearise(self.states, traj.ts_s, scenario.robot, scenario.noise,
+                             walls=walls, rgbd=scenario.rgbd if walls is not None else None)
+        self.P0 = reset_covariances(self.states[:1, 2], scenario.robot, scenario.noise,
+                                    scenario.camera)[0]
+        self.steps, self.landmarks, self.encounter, self.n_encounters = \
+            landmark_encounters(vis)
+        self.H, self.var = _camera_rows_for(self.states, self.steps, lm[self.landmarks],
+                                            scenario.camera)
+
+    def trace(self, keep_sighting=None) -> np.ndarray:
+        """f(P_k), k = 0..K-1, with the kept sightings (default: every one)."""
+        keep = np.ones(self.steps.size, bool) if keep_sighting is None else keep_sighting
+        return _trace(self.lin, self.P0, self.K, self.steps, self.H, self.var, keep)
+
+
+def _first_violation(f_all: np.ndarray, xi: float, states: np.ndarray, ts_s: float):
+    over = np.flatnonzero(f_all > xi)
+    if not over.size:
+        return None
+    k = int(over[0])
+    return {"step": k, "t_s": k * float(ts_s), "x_m": float(states[k, 0]),
+            "y_m": float(states[k, 1]), "theta_deg": float(np.degrees(states[k, 2])),
+            "uncertainty_m": float(f_all[k])}
+
+
+@dataclass(frozen=True)
+class Trace:
+    """f(P) along one trajectory with a placement (every detection made).
+
+    Attributes
+    ----------
+    trajectory : int
+        Index of the trajectory in the environment.
+    t_s : (K,) float
+        Time of each step [s].
+    uncertainty_m : (K,) float
+        f(P_k) [m].
+    xy : (K, 2) float
+        Nominal positions [m].
+    detection_steps, detection_landmarks : (N,) int64
+        Every (step, landmark row) sighting, in step order; the step's f(P) is after the
+        camera update.
+    xi_m : float
+    first_violation : dict or None
+        As :attr:`TrajectoryCheck.first_violation`.
+    """
+
+    trajectory: int
+    t_s: np.ndarray
+    uncertainty_m: np.ndarray
+    xy: np.ndarray
+    detection_steps: np.ndarray
+    detection_landmarks: np.ndarray
+    xi_m: float
+    first_violation: dict | None
+
+
+def trace_trajectory(scenario: Scenario, landmarks_xy, trajectory: int, *,
+                     env: Environment | None = None) -> Trace:
+    """The full EKF of :func:`verify_placement` along one trajectory, step by step.
+
+    Parameters
+    ----------
+    scenario : lpopt.scenario.Scenario
+    landmarks_xy : (L, 2) array_like
+        Placed landmark positions [m].
+    trajectory : int
+        Index into ``env.trajectories`` (0-based).
+    env : Environment, optional
+
+    Returns
+    -------
+    Trace
+    """
+    lm = np.asarray(landmarks_xy, dtype=np.float64).reshape(-1, 2) \
+        if np.size(landmarks_xy) else np.zeros((0, 2))
+    if not np.all(np.isfinite(lm)):
+        raise InputError("placement: landmark coordinates must be finite numbers")
+    if env is None:
+        env = build_environment(scenario)
+    n = len(env.trajectories)
+    if isinstance(trajectory, bool) or not isinstance(trajectory, (int, np.integer)) \
+            or not 0 <= trajectory < n:
+        raise InputError(f"trajectory: must be an index 0..{n - 1} of {scenario.name}'s {n} "
+                         f"trajectories, got {trajectory!r}")
+    traj = env.trajectories[int(trajectory)]
+    walls = np.asarray(env.plan.walls, dtype=np.float64)
+    vis, _ = visibility_along([traj], lm, env.plan.walls, scenario.camera)
+    prop = _Propagation(scenario, traj, lm, sp.csr_matrix(vis, dtype=bool),
+                        walls if scenario.rgbd.enabled else None)
+    f_all = prop.trace()
+    xi = float(scenario.placement.xi_m)
+    order = np.argsort(prop.steps, kind="stable")
+    return Trace(int(trajectory), np.arange(prop.K) * float(traj.ts_s), f_all,
+                 np.asarray(traj.xy, dtype=float), prop.steps[order], prop.landmarks[order], xi,
+                 _first_violation(f_all, xi, prop.states, traj.ts_s))
 
 
 # Sections of a scenario that must agree between the scenario a placement was made for and

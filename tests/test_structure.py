@@ -29,13 +29,13 @@ LAYERS = [
     ("clauses", ["lpopt._kernels", "lpopt.coverage", "lpopt.cache"]),
     ("analysis", ["lpopt.missed", "lpopt.verify"]),
     ("facade", ["lpopt.placement"]),
-    ("outputs", ["lpopt.plotting", "lpopt.tables"]),
+    ("outputs", ["lpopt.plotting", "lpopt.tables", "lpopt.markers"]),
     ("cli", ["lpopt.cli.*", "lpopt.__main__"]),
 ]
 
 # The only imports allowed inside functions: optional heavy dependencies, each commented.
 LOCAL_IMPORTS_ALLOWED = {"cvxpy", "skimage", "skimage.morphology", "skimage.segmentation",
-                         "distributed"}
+                         "distributed", "pandas"}
 
 
 def _modules() -> dict[str, Path]:
@@ -144,7 +144,7 @@ def test_function_local_imports_are_few_and_for_heavy_optional_dependencies():
                     i -= 1
                     commented = lines[i].strip().startswith("#")
                 local.append((mod, node.lineno, names, commented))
-    assert len({(mod, line) for mod, line, _, _ in local}) <= 7, local
+    assert len({(mod, line) for mod, line, _, _ in local}) <= 8, local
     for mod, line, names, commented in local:
         assert set(names) <= LOCAL_IMPORTS_ALLOWED, f"{mod}:{line} imports {names} locally"
         assert commented, f"{mod}:{line}: a local import needs a comment saying why"

@@ -35,10 +35,11 @@ COMMANDS = {
     "plot": ("plot", "Draw a scenario: plan, walls, rooms, candidates, trajectories."),
     "coverage": ("place", "Generate the clause (coverage) matrix of a scenario as an .npz."),
     "place": ("place", "Place landmarks for a scenario and write them as CSV."),
-    "verify": ("place", "Run the full EKF with a placement along every trajectory."),
+    "verify": ("verify", "Run the full EKF with a placement along every trajectory."),
     "solve": ("solve", "Solve a set-multicover problem (OR-Library file or coverage .npz)."),
     "reproduce": ("reproduce", "Recompute the seed's Tables III and IV, gaps and figures."),
     "generate": ("generate", "Write a synthetic office, mall or terminal as GeoJSON."),
+    "export": ("export", "Export a placement's markers: CSV, GeoJSON, ROS YAML, install sheet."),
 }
 
 

@@ -1,38 +1,30 @@
-"""``lpopt coverage``, ``lpopt place`` and ``lpopt verify``."""
+"""``lpopt coverage`` and ``lpopt place`` (``lpopt verify`` is in :mod:`lpopt.cli.verify`)."""
 
 from __future__ import annotations
 
-import json
 import time
-from pathlib import Path
 
 import click
-import numpy as np
 
-from .._io import atomic_files, first_line_is, guard_output, set_quiet
+from .._io import guard_output, set_quiet
 from ..coverage import build_coverage
 from ..errors import InputError
-from ..missed import success_probability
 from ..placement import (
     coverage_for,
     is_placement_csv,
     place_on_coverage,
     placement_summary,
-    read_placement_csv,
     search_cover_factor,
     write_placement_csv,
 )
 from ..problem_io import is_coverage_file
-from ..provenance import meta_dict, meta_path
 from ..scenario import (
-    build_environment,
     load_scenario,
     scenario_input_files,
     with_sensors,
 )
 from ..solvers import METHODS
-from ..verify import scenario_mismatch, verify_placement
-from . import EXIT_NO_PLACEMENT, EXIT_NO_SAFE_COVER, EXIT_VIOLATIONS, emit_json, main
+from . import EXIT_NO_PLACEMENT, EXIT_NO_SAFE_COVER, emit_json, main
 from ._options import method_option, scheduler_option, time_limit_option, workers_option
 
 _RGBD = click.option("--rgbd/--no-rgbd", default=None,
@@ -164,146 +156,3 @@ def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, miss_prob, conf
         raise SystemExit(EXIT_NO_PLACEMENT)
     if search_status == "NOT_FOUND":
         raise SystemExit(EXIT_NO_SAFE_COVER)
-
-
-def _placement_meta(placement) -> dict | None:
-    """The placement's ``.meta.json`` sidecar, None when there is none."""
-    meta = Path(str(placement) + ".meta.json")
-    if not meta.is_file():
-        return None
-    try:
-        data = json.loads(meta.read_text())
-    except (OSError, ValueError) as exc:
-        raise InputError(f"placement sidecar {meta}: not readable JSON ({exc}); "
-                         f"remove it or pass --force") from None
-    if not isinstance(data, dict):
-        raise InputError(f"placement sidecar {meta}: must hold a JSON object; remove it or "
-                         f"pass --force")
-    return data
-
-
-def _placement_cover_n(meta: dict | None) -> int:
-    """The cover factor recorded in a placement's sidecar (1 if none)."""
-    n = (meta or {}).get("cover_n", 1)
-    return int(n) if isinstance(n, int) and not isinstance(n, bool) and n >= 1 else 1
-
-
-_REPORT_COLUMNS = ("trajectory", "step", "t_s", "x_m", "y_m", "theta_deg", "uncertainty_m")
-
-
-def _write_report(path, res, meta: dict) -> None:
-    """CSV of the violating trajectories (first pose above xi) and its sidecar, together."""
-    path = Path(path)
-    record = json.dumps(meta_dict(**meta), indent=2, sort_keys=True, default=str)
-    with atomic_files(path, meta_path(path)) as (tmp_csv, tmp_meta):
-        with open(tmp_csv, "w", newline="") as fh:
-            fh.write(",".join(_REPORT_COLUMNS) + "\n")
-            for v in res.violations():
-                fh.write(f"{v['trajectory']},{v['step']},{v['t_s']:.3f},{v['x_m']:.4f},"
-                         f"{v['y_m']:.4f},{v['theta_deg']:.2f},{v['uncertainty_m']:.6f}\n")
-        tmp_meta.write_text(record)
-
-
-def _is_report(path) -> bool:
-    return first_line_is(path, ",".join(_REPORT_COLUMNS))
-
-
-@main.command("verify")
-@click.argument("scenario")
-@click.argument("placement", type=click.Path(dir_okay=False))
-@_RGBD
-@click.option("--miss-prob", type=click.FloatRange(0, 1), default=0.0, show_default=True,
-              help="Probability that a landmark encounter is missed (Monte Carlo).")
-@click.option("--runs", type=click.IntRange(min=0), default=0, show_default=True,
-              help="Monte Carlo runs per trajectory.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Monte Carlo seed.")
-@click.option("--cover", "cover_n", type=click.IntRange(min=1), default=None,
-              help="Cover factor the placement was made for, for 1 - zeta next to the Monte "
-                   "Carlo (default: from the placement's .meta.json, else 1).")
-@click.option("--report", type=click.Path(dir_okay=False), default=None,
-              help="Also write a CSV of the violating trajectories: the first step, time and "
-                   "pose where f(P) > xi.")
-@click.option("--force", is_flag=True,
-              help="Verify even when the placement's .meta.json names another scenario, "
-                   "building, sensor configuration or bound.")
-@_JSON
-def verify_cmd(scenario, placement, rgbd, miss_prob, runs, seed, cover_n, report, force,
-               as_json):
-    """Run the full EKF with the landmarks of PLACEMENT along every trajectory of SCENARIO.
-
-    Exit code 0 when every trajectory stays within xi with every detection made, 3 when some
-    trajectory exceeds it (they are listed in --json and --report), 2 on bad input.
-    """
-    set_quiet(as_json)
-    scen = _scenario(scenario, rgbd)
-    if report is not None:
-        guard_output(report, option="--report", suffixes=(".csv",),
-                     inputs=[*scenario_input_files(scen), placement, meta_path(placement)],
-                     same_kind=_is_report, force=force)
-    meta = None if force else _placement_meta(placement)
-    if meta is not None and isinstance(meta.get("scenario"), dict):
-        why = scenario_mismatch(meta["scenario"], scen)
-        if why:
-            raise InputError(f"placement {placement}: {why}; verify it on the scenario it was "
-                             f"made for, or pass --force")
-    env = build_environment(scen)
-    # candidate indices are checked against this scenario's candidates unless --force
-    # verifies the markers' coordinates on another scenario
-    xy = read_placement_csv(placement, candidates_xy=None if force else env.candidates)
-    outside = ~env.plan.contains(xy) if len(xy) else np.zeros(0, bool)
-    if outside.any():
-        i = int(np.argmax(outside))
-        click.echo(f"warning: {int(outside.sum())} marker(s) of {placement} lie outside the "
-                   f"free space of {scen.name} (first: row {i + 2}, ({xy[i, 0]:.2f}, "
-                   f"{xy[i, 1]:.2f}) m); they are kept but a walker may never see them",
-                   err=True)
-    res = verify_placement(scen, xy, env=env, miss_prob=miss_prob, runs=runs, seed=seed,
-                           show_progress=not as_json)
-    summary = res.summary()
-    if cover_n is None:
-        cover_n = _placement_cover_n(meta if meta is not None else
-                                     _placement_meta_quiet(placement))
-    m = np.array([t.n_landmarks_met for t in res.trajectories], dtype=np.int64)
-    success = success_probability(m, cover_n, miss_prob) if m.size else np.zeros(0)
-    summary["cover_n"] = cover_n
-    summary["min_success_zeta"] = float(success.min()) if success.size else 1.0
-    summary["violating"] = res.violations()
-    summary["n_markers_outside"] = int(outside.sum())
-    if report is not None:
-        _write_report(report, res, {
-            "scenario": scen.to_dict(), "placement": str(placement), "miss_prob": miss_prob,
-            "runs": runs, "seed": seed, "cover_n": cover_n, "xi_m": res.xi_m,
-            "n_violating": res.n_violating})
-        summary["report"] = str(report)
-    if as_json:
-        summary["trajectories"] = [
-            {"max_uncertainty_m": t.max_uncertainty_m, "n_landmarks_met": t.n_landmarks_met,
-             "violation_rate": t.violation_rate, "success_zeta": float(p),
-             "first_violation": t.first_violation}
-            for t, p in zip(res.trajectories, success)]
-        emit_json(summary)
-    else:
-        click.echo(f"{scen.name}: {len(xy)} landmarks, {summary['n_trajectories']} trajectories, "
-                   f"max f(P) = {summary['max_uncertainty_m']:.4f} m (xi = {res.xi_m} m), "
-                   f"{summary['n_violating']} trajectories above xi"
-                   + ("" if res.violation_rate is None else
-                      f"; Monte Carlo violation rate {res.violation_rate:.4f} "
-                      f"(miss prob {miss_prob}, {runs} runs) against 1 - zeta >= "
-                      f"{summary['min_success_zeta']:.4f} for n = {cover_n}"))
-        for v in res.violations()[:10]:
-            click.echo(f"  trajectory {v['trajectory']}: f(P) = {v['uncertainty_m']:.4f} m > xi "
-                       f"first at step {v['step']} (t = {v['t_s']:.1f} s, x = {v['x_m']:.2f} m, "
-                       f"y = {v['y_m']:.2f} m)")
-        if res.n_violating > 10:
-            click.echo(f"  ... and {res.n_violating - 10} more"
-                       + (f" (all in {report})" if report else " (--report FILE lists all)"))
-    if res.n_violating:
-        raise SystemExit(EXIT_VIOLATIONS)
-
-
-def _placement_meta_quiet(placement) -> dict | None:
-    """The sidecar for the cover factor only (with --force): unreadable means none."""
-    try:
-        return _placement_meta(placement)
-    except InputError:
-        return None

@@ -80,6 +80,47 @@ class Placement:
         """Number of selected columns, or None without a placement."""
         return None if self.selected is None else int(self.selected.size)
 
+    def to_frame(self, candidates=None, *, plan=None):
+        """The selected columns as a :class:`pandas.DataFrame`, one row per landmark.
+
+        Parameters
+        ----------
+        candidates : (C, 2) array_like, optional
+            Coordinates of every column (``CoverageResult.candidates``) [m]: adds ``x_m``,
+            ``y_m``.
+        plan : lpopt.geometry.FloorPlan, optional
+            With ``candidates``: adds ``room`` (name, "" outside every room) and
+            ``wall_distance_m`` (:meth:`~lpopt.geometry.FloorPlan.clearance`).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Column ``candidate`` (the column index), then the columns above; empty (with
+            the columns) when there is no placement.
+
+        >>> Placement(np.array([2, 5]), 2.0, Status.OPTIMAL).to_frame(
+        ...     np.arange(12.0).reshape(6, 2)).values.tolist()
+        [[2.0, 4.0, 5.0], [5.0, 10.0, 11.0]]
+        """
+        import pandas as pd  # a heavy import only this method needs: solvers stay light
+
+        sel = np.zeros(0, np.int64) if self.selected is None else np.asarray(self.selected)
+        df = pd.DataFrame({"candidate": sel.astype(np.int64)})
+        if candidates is not None:
+            xy = np.asarray(candidates, dtype=float).reshape(-1, 2)
+            if sel.size and (sel.max() >= len(xy)):
+                raise InputError(f"candidates: {len(xy)} coordinates, but the placement "
+                                 f"selects column {int(sel.max())}")
+            df["x_m"], df["y_m"] = xy[sel, 0], xy[sel, 1]
+            if plan is not None:
+                names = [r.name for r in plan.rooms]
+                room = plan.room_of(xy[sel]) if sel.size else np.zeros(0, int)
+                df["room"] = [names[i] if i >= 0 else "" for i in room]
+                df["wall_distance_m"] = plan.clearance(xy[sel]) if sel.size else np.zeros(0)
+        elif plan is not None:
+            raise InputError("to_frame: plan needs candidates (the coordinates of the columns)")
+        return df
+
     def to_dict(self) -> dict:
         """The JSON form (the keys of ``lpopt solve --json`` but the problem sizes).
 
