@@ -16,7 +16,7 @@ import matplotlib
 import numpy as np
 from matplotlib.backends.backend_pdf import PdfPages
 from matplotlib.collections import LineCollection
-from matplotlib.colors import Normalize
+from matplotlib.colors import PowerNorm
 from matplotlib.figure import Figure
 from matplotlib.patches import PathPatch
 from matplotlib.path import Path as MplPath
@@ -111,14 +111,13 @@ def _short_names(name: str) -> list[str]:
     """Ever shorter forms of a room name, the full name first.
 
     A name ending in a number keeps the number, which tells rooms apart (``office-123``:
-    ``off123``, ``of123``, ``o123``, ``123``); other names are cut (``Confer.``), down to
-    three characters.
+    ``o123``, then ``123``); other names are cut (``Confer.``), down to three characters.
     """
     out = [name]
     m = re.fullmatch(r"(.*?[A-Za-z])[-_ ]*(\d+)", name)
     if m:
         prefix, num = m.groups()
-        out += [prefix[:k] + num for k in (3, 2, 1)] + [num]
+        out += [prefix[0] + num, num]
     else:
         out += [_abbreviate(name, n) for n in range(len(name) - 1, 2, -1)]
     seen = set()
@@ -142,15 +141,16 @@ def label_rooms(ax, plan, *, max_fontsize: float = 9.0, min_fontsize: float = 3.
     ppm = points_per_metre(ax)
     placed: list[tuple[float, float, float, float]] = []
     out = {"n_labelled": 0, "n_abbreviated": 0, "n_skipped": 0}
-    char_w, line_h = 0.6, 1.25  # text extent per point of font size (sans-serif average)
+    char_w, line_h = 0.68, 1.3  # text extent per point of font size (sans-serif, padded)
     for room in sorted(plan.rooms, key=lambda r: -r.polygon.area):
         bx0, by0, bx1, by1 = room.polygon.bounds
         w_pt, h_pt = (bx1 - bx0) * ppm * 0.9, (by1 - by0) * ppm * 0.9
-        text, size = room.name, 0.0
-        for text in _short_names(room.name):
-            size = min(max_fontsize, w_pt / (char_w * len(text)), h_pt / line_h)
-            if size >= min_fontsize:
-                break
+        # the first form that reaches a comfortable size, else the form that prints largest
+        forms = [(min(max_fontsize, w_pt / (char_w * len(t)), h_pt / line_h), t)
+                 for t in _short_names(room.name)]
+        comfortable = min(max_fontsize, 6.0)
+        size, text = next(((z, t) for z, t in forms if z >= comfortable),
+                          max(forms, key=lambda f: f[0]))
         if size < min_fontsize:
             out["n_skipped"] += 1
             continue
@@ -357,11 +357,30 @@ def write_pages(figs, path: str | os.PathLike) -> None:
             pdf.savefig(fig)
 
 
+def _count(n: int, what: str) -> str:
+    return f"{n} {what}" + ("" if n == 1 else "s")
+
+
 def _plan_figure(plan, *, width: float = 12.0, extra: float = 1.0, lo: float = 1.5,
                  hi: float = 14.0):
     x0, y0, x1, y1 = plan.bounds
     aspect = (y1 - y0) / max(x1 - x0, 1e-9)
-    return Figure(figsize=(width, float(np.clip(width * aspect, lo, hi)) + extra))
+    # the legend or colour bar on the right takes about a quarter of the width
+    return Figure(figsize=(width, float(np.clip(0.75 * width * aspect, lo, hi)) + extra))
+
+
+def _plan_axes(fig, *, right_in: float = 3.0):
+    """One plan axes with fixed margins in inches: room for tick labels and axis labels on
+    the left and bottom, the title on top, and ``right_in`` for the legend on the right.
+
+    Fixed before anything is drawn, so that sizes derived from the printed scale
+    (:func:`points_per_metre`) hold in the saved figure.
+    """
+    w, h = fig.get_size_inches()
+    ax = fig.subplots()
+    fig.subplots_adjust(left=0.75 / w, right=1.0 - right_in / w, bottom=0.55 / h,
+                        top=1.0 - 0.35 / h)
+    return ax
 
 
 def _draw_markers(ax, table, *, ids: bool, near_wall_m: float, lo_pt: float = 2.5) -> None:
@@ -370,7 +389,7 @@ def _draw_markers(ax, table, *, ids: bool, near_wall_m: float, lo_pt: float = 2.
         return
     ppm = points_per_metre(ax)
     ms = float(np.clip(0.45 * ppm, lo_pt, 7.0))
-    fs = float(np.clip(0.55 * ppm, 4.5, 8.0))
+    fs = float(np.clip(0.55 * ppm, 5.5, 8.0))
     x, y = table["x_m"].to_numpy(float), table["y_m"].to_numpy(float)
     ax.plot(x, y, "o", color="tab:red", ms=ms, mec="k", mew=0.4, zorder=8,
             label=f"markers ({len(table)})")
@@ -380,8 +399,7 @@ def _draw_markers(ax, table, *, ids: bool, near_wall_m: float, lo_pt: float = 2.
                          table.loc[near, ["wall_x_m", "wall_y_m"]].to_numpy(float)], axis=1)
         ax.add_collection(LineCollection(segs, colors="tab:red", linewidths=0.6,
                                          linestyles=":", zorder=7,
-                                         label=f"offset from the nearest wall "
-                                               f"(<= {near_wall_m:g} m)"))
+                                         label=f"to the nearest wall (<= {near_wall_m:g} m)"))
     if not ids:
         return
     for (mid, xi_, yi_, d) in zip(table["marker_id"], x, y, table["wall_distance_m"]):
@@ -420,7 +438,7 @@ def plot_markers(env, table, *, ids: bool = True, rooms: bool = False,
     """
     plan = env.plan
     fig = _plan_figure(plan) if fig is None else fig
-    ax = fig.subplots()
+    ax = _plan_axes(fig)
     draw_plan(ax, plan, rooms=rooms, room_labels=rooms)
     c = env.candidates
     if candidates and len(c):
@@ -431,7 +449,6 @@ def plot_markers(env, table, *, ids: bool = True, rooms: bool = False,
     if title is None:
         title = f"{env.scenario.name}: {len(table)} markers"
     ax.set_title(title, fontsize=9)
-    fig.tight_layout()
     return fig
 
 
@@ -453,7 +470,7 @@ def plot_trace(env, trace, landmarks_xy, *, title: str | None = None):
     plan = env.plan
     x0, y0, x1, y1 = plan.bounds
     plan_h = float(np.clip(10.0 * (y1 - y0) / max(x1 - x0, 1e-9), 2.0, 8.0))
-    fig = Figure(figsize=(10.0, 3.6 + plan_h + 0.8))
+    fig = Figure(figsize=(10.0, 3.6 + plan_h + 0.8), layout="constrained")
     ax, axm = fig.subplots(2, 1, height_ratios=[3.6, plan_h])
     t, f = trace.t_s, trace.uncertainty_m
     ax.plot(t, f, "-", color="tab:blue", lw=1.0, label="f(P)")
@@ -462,7 +479,7 @@ def plot_trace(env, trace, landmarks_xy, *, title: str | None = None):
     if steps.size:
         ax.plot(t[steps], f[steps], "v", color="tab:green", ms=4, zorder=5,
                 label=f"detections ({steps.size} steps, "
-                      f"{np.unique(trace.detection_landmarks).size} markers)")
+                      f"{_count(np.unique(trace.detection_landmarks).size, 'marker')})")
     fv = trace.first_violation
     if fv is not None:
         ax.plot(fv["t_s"], fv["uncertainty_m"], "X", color="tab:red", ms=9, mec="k", mew=0.5,
@@ -496,7 +513,6 @@ def plot_trace(env, trace, landmarks_xy, *, title: str | None = None):
         axm.plot(fv["x_m"], fv["y_m"], "X", color="tab:red", ms=9, mec="k", mew=0.5, zorder=9,
                  label="first above xi")
     axm.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, framealpha=0.9)
-    fig.tight_layout()
     return fig
 
 
@@ -512,8 +528,10 @@ def plot_heatmap(env, counts, *, title: str | None = None, label: str = "clauses
     plan = env.plan
     counts = np.asarray(counts, dtype=float).reshape(-1)
     c = env.candidates
+    x0, y0, x1, y1 = plan.bounds
+    wide = (y1 - y0) < 0.5 * (x1 - x0)
     fig = _plan_figure(plan, extra=1.8)
-    ax = fig.subplots()
+    ax = _plan_axes(fig, right_in=0.3 if wide else 1.4)
     draw_plan(ax, plan, rooms=False, room_labels=False)
     ms = candidate_marker_size(ax, c, fraction=0.7, hi=8.0)
     zero = counts == 0
@@ -523,19 +541,17 @@ def plot_heatmap(env, counts, *, title: str | None = None, label: str = "clauses
     order = np.argsort(counts[~zero], kind="stable")  # the highest on top
     pts, vals = c[~zero][order], counts[~zero][order]
     sc = ax.scatter(pts[:, 0], pts[:, 1], s=ms ** 2, c=vals, marker="s", linewidths=0,
-                    cmap="viridis", norm=Normalize(0, max(float(vals.max()) if vals.size else 1,
-                                                          1)), zorder=5)
-    x0, y0, x1, y1 = plan.bounds
-    wide = (y1 - y0) < 0.5 * (x1 - x0)
-    fig.colorbar(sc, ax=ax, label=label, orientation="horizontal" if wide else "vertical",
-                 fraction=0.08 if wide else 0.04, pad=0.25 if wide else 0.02, aspect=40)
+                    cmap="viridis", norm=PowerNorm(0.5, 0, max(float(vals.max()) if vals.size
+                                                               else 1, 1)), zorder=5)
+    fig.colorbar(sc, ax=ax, label=f"{label} (square-root scale)", orientation="horizontal" if wide else "vertical",
+                 fraction=0.08 if wide else 0.04, pad=0.25 if wide else 0.02, aspect=40,
+                 shrink=1.0 if wide else 0.7)
     if zero.any():
         ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), fontsize=7, framealpha=0.9)
     if title is None:
         title = (f"{env.scenario.name}: {label} per candidate ({len(c)} candidates, "
                  f"max {int(counts.max()) if counts.size else 0})")
     ax.set_title(title, fontsize=9)
-    fig.tight_layout()
     return fig
 
 
@@ -558,7 +574,7 @@ def plot_violations(env, landmarks_xy, violations, *, xi_m: float, title: str | 
     """
     plan = env.plan
     fig = _plan_figure(plan)
-    ax = fig.subplots()
+    ax = _plan_axes(fig)
     draw_plan(ax, plan, rooms=False, room_labels=False)
     trajs = env.trajectories
     bad = {int(v["trajectory"]) for v in violations}
@@ -592,7 +608,6 @@ def plot_violations(env, landmarks_xy, violations, *, xi_m: float, title: str | 
         title = (f"{env.scenario.name}: {len(violations)} of {len(trajs)} trajectories exceed "
                  f"xi = {xi_m:g} m with {len(lm)} markers")
     ax.set_title(title, fontsize=9)
-    fig.tight_layout()
     return fig
 
 

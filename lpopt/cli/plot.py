@@ -123,7 +123,7 @@ def plot_cmd(scenario: str, out: str, placement, ids, rooms, near_wall, trace, t
                        markers_seen=[int(i) for i in seen],
                        first_violation=tr.first_violation)
         line = (f"trajectory {trajectory}: max f(P) = {summary['max_uncertainty_m']:.4f} m "
-                f"(xi = {tr.xi_m:g} m), {seen.size} markers seen")
+                f"(xi = {tr.xi_m:g} m), {seen.size} marker{'' if seen.size == 1 else 's'} seen")
     elif heatmap:
         cov = coverage_for(scen, env=env, use_cache=not no_cache, show_progress=not as_json)
         counts = cov.problem.col_sizes
