@@ -402,12 +402,46 @@ def _draw_markers(ax, table, *, ids: bool, near_wall_m: float, lo_pt: float = 2.
                                          label=f"to the nearest wall (<= {near_wall_m:g} m)"))
     if not ids:
         return
-    for (mid, xi_, yi_, d) in zip(table["marker_id"], x, y, table["wall_distance_m"]):
-        text = f"{int(mid)}" + (f" ({d:.2f} m)" if d <= near_wall_m else "")
-        ax.annotate(text, (xi_, yi_), xytext=(ms / 2 + 1, ms / 2 + 1),
-                    textcoords="offset points", fontsize=fs, zorder=9, color="k",
-                    bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
+    # Labels in printed points: each tries four corners around its marker, with the wall
+    # distance and then without it, and takes the first box that overlaps no label placed
+    # before and no marker; if none is free, the bare ID goes above right regardless.
+    px, py = x * ppm, y * ppm
+    r = ms / 2 + 1.0
+    discs = [(a - ms / 2, b - ms / 2, a + ms / 2, b + ms / 2) for a, b in zip(px, py)]
+    placed: list[tuple[float, float, float, float]] = []
+    corners = ((1, 1, "left", "bottom"), (1, -1, "left", "top"), (-1, 1, "right", "bottom"),
+               (-1, -1, "right", "top"))
+    for i, (mid, d) in enumerate(zip(table["marker_id"], table["wall_distance_m"])):
+        texts = [f"{int(mid)} ({d:.2f} m)", f"{int(mid)}"] if d <= near_wall_m \
+            else [f"{int(mid)}"]
+        choice = None
+        for text in texts:
+            w, h = 0.66 * fs * len(text) + 2, 1.3 * fs
+            for sx, sy, ha, va in corners:
+                x0 = px[i] + sx * r - (w if sx < 0 else 0)
+                y0 = py[i] + sy * r - (h if sy < 0 else 0)
+                box = (x0, y0, x0 + w, y0 + h)
+                if not any(_overlap(box, b) for b in placed) and not any(
+                        _overlap(box, b) for j, b in enumerate(discs) if j != i):
+                    choice = (text, sx, sy, ha, va, box)
+                    break
+            if choice:
+                break
+        if choice is None:
+            text = texts[-1]
+            w, h = 0.66 * fs * len(text) + 2, 1.3 * fs
+            choice = (text, 1, 1, "left", "bottom", (px[i] + r, py[i] + r, px[i] + r + w,
+                                                      py[i] + r + h))
+        text, sx, sy, ha, va, box = choice
+        placed.append(box)
+        ax.annotate(text, (x[i], y[i]), xytext=(sx * r, sy * r), textcoords="offset points",
+                    ha=ha, va=va, fontsize=fs, zorder=9, color="k",
+                    bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none",
                           "alpha": 0.7})
+
+
+def _overlap(a, b) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
 
 
 def plot_markers(env, table, *, ids: bool = True, rooms: bool = False,

@@ -176,7 +176,8 @@ def test_export_round_trips(work):
     walls = env.plan.walls[e["nearest_wall"].to_numpy()]
     foot = e[["wall_x_m", "wall_y_m"]].to_numpy()
     # the wall point lies on the named wall, at the stated distance
-    cross = np.cross(walls[:, 1] - walls[:, 0], foot - walls[:, 0])
+    u, w = walls[:, 1] - walls[:, 0], foot - walls[:, 0]
+    cross = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
     assert np.allclose(cross, 0, atol=1e-6)
     np.testing.assert_allclose(np.hypot(*(foot - xy).T), e["wall_distance_m"], atol=1e-6)
     g = json.loads((d / "e.geojson").read_text())
