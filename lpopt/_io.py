@@ -9,9 +9,11 @@ import tempfile
 from pathlib import Path
 from typing import IO, Iterator
 
-from tqdm.auto import tqdm
-
+from . import _lazy
 from .errors import InputError
+
+#: tqdm.auto imports asyncio and the notebook detection (about 0.3 s): only when a bar shows
+_tqdm = _lazy.module("tqdm.auto")
 
 __all__ = ["atomic_path", "atomic_open", "atomic_files", "clean_stale_temps", "TMP_TAG",
            "guard_output", "first_line_is",
@@ -189,11 +191,40 @@ def progress_enabled() -> bool:
     return not _QUIET and sys.stderr.isatty()
 
 
+class _NoBar:
+    """What :func:`progress` returns when no bar shows: iterates, counts nothing, imports nothing."""
+
+    def __init__(self, iterable=None):
+        self._iterable = iterable
+
+    def __iter__(self):
+        return iter(self._iterable if self._iterable is not None else ())
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def update(self, n=1):
+        pass
+
+    def close(self):
+        pass
+
+    def set_postfix(self, *args, **kwargs):
+        pass
+
+    def set_description(self, *args, **kwargs):
+        pass
+
+
 def progress(iterable=None, *, enabled: bool = True, **kwargs):
     """A tqdm progress bar on stderr, shown only when ``enabled``, on a terminal, not quiet."""
 
-    kwargs["disable"] = not (enabled and progress_enabled())
+    if not (enabled and progress_enabled()):
+        return _NoBar(iterable)
     kwargs.setdefault("file", sys.stderr)
     kwargs.setdefault("leave", False)
     kwargs.setdefault("dynamic_ncols", True)
-    return tqdm(iterable, **kwargs)
+    return _tqdm.tqdm(iterable, **kwargs)

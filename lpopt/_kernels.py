@@ -7,7 +7,8 @@ and so that importing the package does not trigger compilation.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from ._lazy import njit
 
 __all__ = ["violation_steps", "window_unions", "covariance_trace"]
 

@@ -481,6 +481,18 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
                 proc.kill()
 
 
+def compile_in_parent(job: ClauseJob, tasks: list) -> None:
+    """Compile (or load from numba's cache) every kernel a worker runs, once, before the
+    workers start: they then load it from the on-disk cache instead of each compiling it
+    again at the same time (about 14 CPU-s a worker on a cold cache). Runs the job's own
+    generator on the first three poses of its first trajectory, so the kernels are compiled
+    for exactly the argument types the workers pass."""
+    if job.reference or not tasks or not len(tasks[0][1]):
+        return
+    traj = tasks[0][1][0]
+    trajectory_clauses(trajectory_states(traj)[:3], traj.ts_s, job.setup)
+
+
 def _run_chunk(job: ClauseJob, first: int, trajectories) -> ChunkClauses:
     """One chunk task (a module-level function, so that it pickles by reference)."""
     return job.run_chunk(first, trajectories)
@@ -495,6 +507,7 @@ def _run_pool(job: ClauseJob, tasks: list, workers: int, on_result) -> None:
     (:func:`lpopt.cluster.worker_init`) lives in a module that imports nothing heavy, so it
     ties the worker to its parent before the worker imports the clause stack.
     """
+    compile_in_parent(job, tasks)
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
                                initializer=worker_init, initargs=(os.getpid(),))
     it = iter(tasks)
@@ -525,6 +538,7 @@ def _run_pool(job: ClauseJob, tasks: list, workers: int, on_result) -> None:
 def _run_dask(job: ClauseJob, tasks: list, scheduler: str, workers: int, on_result) -> None:
     """Run the chunk tasks on a Dask cluster (:mod:`lpopt.cluster`); the job is scattered
     to every worker once, the chunks' trajectories travel with their tasks."""
+    compile_in_parent(job, tasks)  # local clusters share this machine's numba cache
     with dask_client(scheduler, workers=workers) as client:
         slots = max(1, sum(client.nthreads().values()))
         job_f = client.scatter(job, broadcast=True, hash=False)

@@ -20,8 +20,8 @@ from __future__ import annotations
 import numbers
 
 import numpy as np
-from numba import njit
 
+from ._lazy import njit
 from .checks import check_cover_n, check_probability
 from .errors import InputError
 

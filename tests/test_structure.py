@@ -18,8 +18,8 @@ ROOT = Path(__file__).resolve().parents[1] / "lpopt"
 
 #: Bottom to top; a name ending in ".*" stands for a package and all its modules.
 LAYERS = [
-    ("core", ["lpopt", "lpopt.errors", "lpopt._io", "lpopt.checks", "lpopt.config",
-              "lpopt.provenance", "lpopt.cluster"]),
+    ("core", ["lpopt", "lpopt.errors", "lpopt._io", "lpopt._lazy", "lpopt.checks",
+              "lpopt.config", "lpopt.provenance", "lpopt.cluster"]),
     ("problem", ["lpopt.problem", "lpopt.reduce", "lpopt.problem_io", "lpopt.orlib",
                  "lpopt.zeta"]),
     ("solvers", ["lpopt.solvers.*"]),
@@ -34,8 +34,8 @@ LAYERS = [
 ]
 
 # The only imports allowed inside functions: optional heavy dependencies, each commented.
-LOCAL_IMPORTS_ALLOWED = {"cvxpy", "skimage", "skimage.morphology", "skimage.segmentation",
-                         "distributed", "pandas"}
+LOCAL_IMPORTS_ALLOWED = {"numba", "cvxpy", "skimage", "skimage.morphology",
+                         "skimage.segmentation", "distributed", "pandas"}
 
 
 def _modules() -> dict[str, Path]:
@@ -144,7 +144,9 @@ def test_function_local_imports_are_few_and_for_heavy_optional_dependencies():
                     i -= 1
                     commented = lines[i].strip().startswith("#")
                 local.append((mod, node.lineno, names, commented))
-    assert len({(mod, line) for mod, line, _, _ in local}) <= 8, local
+    # 9: main's 8 and numba once in lpopt._lazy (every compiled kernel of the package
+    # imports numba there, on its first call)
+    assert len({(mod, line) for mod, line, _, _ in local}) <= 9, local
     for mod, line, names, commented in local:
         assert set(names) <= LOCAL_IMPORTS_ALLOWED, f"{mod}:{line} imports {names} locally"
         assert commented, f"{mod}:{line}: a local import needs a comment saying why"

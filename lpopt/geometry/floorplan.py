@@ -304,6 +304,10 @@ class FloorPlan:
             shapely.prepare(g)
         return geoms
 
+    @cached_property
+    def _room_bounds(self) -> np.ndarray:
+        return np.array([r.polygon.bounds for r in self.rooms], dtype=float).reshape(-1, 4)
+
     def placeable_area(self, wall_margin_m: float, keepouts: Iterable = ()) -> Polygon | MultiPolygon:
         """Where landmarks may go: free space eroded by ``wall_margin_m``, minus keep-outs.
 
@@ -390,9 +394,29 @@ class FloorPlan:
         """
         xy = _as_points(xy)
         out = np.full(len(xy), -1, dtype=int)
+        if len(xy) == 0:
+            return out
+        # only the points inside a room's bounding box are tested against it (points sorted
+        # by x, a slice per room): a building of 750 rooms would test every point 750 times
+        order = np.argsort(xy[:, 0], kind="stable")
+        xs = xy[order, 0]
         for i in range(len(self.rooms) - 1, -1, -1):
-            inside = shapely.intersects_xy(self._room_geoms[i], xy[:, 0], xy[:, 1])
-            out[inside] = i
+            x0, y0, x1, y1 = self._room_bounds[i]
+            lo, hi = np.searchsorted(xs, x0, side="left"), np.searchsorted(xs, x1, side="right")
+            sel = order[lo:hi]
+            sel = sel[(xy[sel, 1] >= y0) & (xy[sel, 1] <= y1)]
+            if len(sel):
+                inside = shapely.intersects_xy(self._room_geoms[i], xy[sel, 0], xy[sel, 1])
+                out[sel[inside]] = i
+        return out
+        # one spatial-index query instead of one point-in-polygon pass per room: a building
+        # of 750 rooms would test every point 750 times
+        pts, room = self._room_tree.query(shapely.points(xy), predicate="intersects")
+        if len(pts):
+            first = np.full(len(xy), len(self.rooms), dtype=int)
+            np.minimum.at(first, pts, room)
+            hit = first < len(self.rooms)
+            out[hit] = first[hit]
         return out
 
     def summary(self) -> dict:

@@ -35,6 +35,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.sparse import csgraph
 
 from .._io import atomic_open
+from .._lazy import njit
 from ..errors import InputError
 from .floorplan import FloorPlan
 
@@ -236,6 +237,133 @@ def straight_trajectories(plan_or_dims, *, count: int = 100, speed_mps: float = 
 # -- room-to-room trajectories ----------------------------------------------------------------
 
 
+@njit(cache=True, inline="always")
+def _lower_bound(xy, land, v, tx, ty, h_scale, land_t):
+    # max of the straight-line bound and the landmark (triangle inequality) bounds
+    h = h_scale * np.hypot(xy[v, 0] - tx, xy[v, 1] - ty)
+    for m in range(land.shape[1]):
+        d = land[v, m] - land_t[m]
+        if d < 0.0:
+            d = -d
+        if d > h:
+            h = d
+    return h
+
+
+@njit(cache=True)
+def _astar(indptr, indices, weights, xy, h_scale, land, source, target, g, pred):
+    """Nodes of a shortest path source -> target (A*), or an empty array when there is none.
+
+    The heuristic is the larger of ``h_scale * |xy[v] - xy[target]|`` (consistent when every
+    edge weighs at least ``h_scale`` times its length) and ``|land[v, m] - land[target, m]|``
+    for every landmark m (``land[:, m]``: distances from landmark m; the triangle inequality
+    of an undirected graph, Goldberg and Harrelson's ALT). Both are consistent, so the first
+    time the target is popped its distance is final. A node whose distance still improves after it was expanded (possible only through
+    rounding) is expanded again. ``g`` (inf) and ``pred`` (-1) are scratch arrays of one per
+    node, returned to those values before returning; returns (path nodes, nodes expanded).
+    """
+    tx, ty = xy[target, 0], xy[target, 1]
+    land_t = land[target].copy()
+    cap = 4096
+    keys = np.empty(cap)  # binary min-heap on (key, node), ties to the lower node
+    heap = np.empty(cap, np.int64)
+    touched = np.empty(cap, np.int64)
+    g[source] = 0.0
+    touched[0] = source
+    n_touched = 1
+    keys[0] = _lower_bound(xy, land, source, tx, ty, h_scale, land_t)
+    heap[0] = source
+    size = 1
+    found = False
+    expanded = 0
+    while size > 0:
+        f, u = keys[0], heap[0]
+        size -= 1
+        keys[0], heap[0] = keys[size], heap[size]
+        i = 0
+        while True:
+            c = 2 * i + 1
+            if c >= size:
+                break
+            r = c + 1
+            if r < size and (keys[r] < keys[c] or (keys[r] == keys[c] and heap[r] < heap[c])):
+                c = r
+            if keys[c] < keys[i] or (keys[c] == keys[i] and heap[c] < heap[i]):
+                keys[i], keys[c] = keys[c], keys[i]
+                heap[i], heap[c] = heap[c], heap[i]
+                i = c
+            else:
+                break
+        gu = g[u]
+        if f > gu + _lower_bound(xy, land, u, tx, ty, h_scale, land_t):
+            continue  # stale entry: u was pushed again with a smaller distance
+        if u == target:
+            found = True
+            break
+        expanded += 1
+        for p in range(indptr[u], indptr[u + 1]):
+            v = indices[p]
+            gv = gu + weights[p]
+            if gv < g[v]:
+                if g[v] == np.inf:
+                    if n_touched == touched.shape[0]:
+                        t2 = np.empty(2 * n_touched, np.int64)
+                        t2[:n_touched] = touched
+                        touched = t2
+                    touched[n_touched] = v
+                    n_touched += 1
+                g[v] = gv
+                pred[v] = u
+                if size == keys.shape[0]:
+                    k2 = np.empty(2 * size)
+                    h2 = np.empty(2 * size, np.int64)
+                    k2[:size] = keys
+                    h2[:size] = heap
+                    keys, heap = k2, h2
+                key = gv + _lower_bound(xy, land, v, tx, ty, h_scale, land_t)
+                i = size
+                keys[i] = key
+                heap[i] = v
+                size += 1
+                while i > 0:
+                    q = (i - 1) // 2
+                    if keys[i] < keys[q] or (keys[i] == keys[q] and heap[i] < heap[q]):
+                        keys[i], keys[q] = keys[q], keys[i]
+                        heap[i], heap[q] = heap[q], heap[i]
+                        i = q
+                    else:
+                        break
+    n = 0
+    if found:
+        node = target
+        n = 1
+        while node != source:
+            node = pred[node]
+            n += 1
+    path = np.empty(n, np.int64)
+    if found:
+        node = target
+        for i in range(n - 1, -1, -1):
+            path[i] = node
+            if i:
+                node = pred[node]
+    for i in range(n_touched):
+        g[touched[i]] = np.inf
+        pred[touched[i]] = -1
+    return path, expanded
+
+
+
+#: Landmarks of the A* heuristic on large planning graphs (one Dijkstra each, N floats each;
+#: on the 30k-candidate office 16 expand about half as many nodes per path as 4).
+_N_LANDMARKS = 16
+#: Planning graphs up to this many nodes keep one shortest-path tree per start cell (the
+#: trajectories of the built-in scenarios, unchanged); larger ones run A* per path. About where
+#: the two cost the same for 1,000 paths (32.6k nodes, the 2,000 m^2 office: 445 trees vs 16
+#: landmark trees and 1,000 A* runs, measured in experiments/bench_planning.py).
+_TREE_MAX_NODES = 50_000
+
+
 class _PlanningGrid:
     """Planning graph over the plan: grid cells whose centre keeps the clearance, 8-neighbours.
 
@@ -334,12 +462,20 @@ class _PlanningGrid:
                 sel = other >= 0
                 lo, hi = np.minimum(src[sel], other[sel]), np.maximum(src[sel], other[sel])
                 keys.append(lo.astype(np.int64) * n + hi)
-        key = np.unique(np.concatenate(keys)) if keys else np.zeros(0, dtype=np.int64)
+        # coarse keys are distinct (a < b, one per cell and direction); only the sub-cell
+        # keys repeat, and the two sets are disjoint (a sub-cell key has a node >= n_coarse)
+        coarse_keys, fine_keys = keys[:4], keys[4:]
+        key = np.sort(np.concatenate(coarse_keys + ([np.unique(np.concatenate(fine_keys))]
+                                                    if fine_keys else [])))
         rows, cols = key // max(n, 1), key % max(n, 1)
         length = np.linalg.norm(self.xy[rows] - self.xy[cols], axis=1)
         wts = length * 0.5 * (cost[rows] + cost[cols])
         upper = sparse.csr_matrix((wts, (rows.astype(int), cols.astype(int))), shape=(n, n))
         self.graph = (upper + upper.T).tocsr()  # both directions: directed Dijkstra is faster
+        # A*: every edge weighs at least h_scale times its length (the cost is >= 1 per metre)
+        self.h_scale = float(np.min(wts / length)) if len(key) else 1.0
+        self._scratch = None
+        self.n_expanded = 0
         self.n_components, self.component = csgraph.connected_components(self.graph,
                                                                           directed=False)
         self._pred: dict[int, np.ndarray] = {}
@@ -455,19 +591,61 @@ class _PlanningGrid:
         """Whether every point is in free space at least ``clearance_m`` from the boundary."""
         return not len(self.violations(plan, xy, clearance_m)[0])
 
-    def path(self, source: int, target: int) -> np.ndarray | None:
+    def _landmarks(self, n_landmarks: int) -> np.ndarray:
+        """(N, L) distances from L landmark nodes spread by farthest-point selection, in
+        every component of at least a tenth of the nodes (elsewhere 0: the heuristic is then
+        the straight-line bound alone; slivers cut off by the clearance are many and small)."""
+        n = len(self.xy)
+        land = np.zeros((n, n_landmarks))
+        sizes = np.bincount(self.component, minlength=self.n_components)
+        for comp in np.flatnonzero(sizes >= max(2, n // 10)):
+            nodes = np.flatnonzero(self.component == comp)
+            # first landmark: the node farthest from the component's lowest-index node
+            d = csgraph.dijkstra(self.graph, directed=True, indices=int(nodes[0]))
+            nearest = np.full(n, np.inf)
+            for m in range(n_landmarks):
+                score = np.where(np.isfinite(d), d, -1.0) if m == 0 else nearest
+                far = int(nodes[np.argmax(score[nodes])])
+                d = csgraph.dijkstra(self.graph, directed=True, indices=far)
+                land[nodes, m] = d[nodes]
+                nearest = np.minimum(nearest, np.where(np.isfinite(d), d, np.inf))
+        return land
 
+    def path_astar(self, source: int, target: int) -> np.ndarray | None:
+        """Cell centres of a shortest path (A* with landmarks); None when not reachable."""
+        if self._scratch is None:
+            n = len(self.xy)
+            g = self.graph
+            self._scratch = (g.indptr.astype(np.int64), g.indices.astype(np.int64), g.data,
+                             self.xy, self.h_scale, self._landmarks(_N_LANDMARKS),
+                             np.full(n, np.inf), np.full(n, -1, np.int64))
+        *arrays, g, pred = self._scratch
+        nodes, expanded = _astar(*arrays, int(source), int(target), g, pred)
+        self.n_expanded += int(expanded)
+        return self.xy[nodes] if len(nodes) else None
+
+    def path(self, source: int, target: int) -> np.ndarray | None:
+        """Cell centres of a shortest path from node ``source`` to ``target``; None if none.
+
+        Graphs of at most :data:`_TREE_MAX_NODES` nodes: one Dijkstra per source, its
+        predecessor array kept for every later path from that source (room trajectories
+        start from a small pool of cells). Larger graphs: one A* per path with the landmark
+        heuristic (:meth:`path_astar`), whose cost grows with the part of the building
+        between the two ends, not with the building.
+        """
+        if len(self.xy) > _TREE_MAX_NODES:
+            return self.path_astar(source, target)
         pred = self._pred.get(source)
         if pred is None:
             _, pred = csgraph.dijkstra(self.graph, directed=True, indices=source,
                                        return_predecessors=True)
-            pred = pred.tolist()  # list indexing: the walk below is a tight Python loop
+            pred = pred.astype(np.int32)  # 4 bytes a node; a list of ints took 36
             self._pred[source] = pred
         if target != source and pred[target] < 0:
             return None
         nodes, node = [target], target
         while node != source:
-            node = pred[node]
+            node = int(pred[node])
             nodes.append(node)
         return self.xy[nodes[::-1]]
 
@@ -660,8 +838,8 @@ def room_trajectories(plan: FloorPlan, *, count: int = 1000, seed=0, speed_mps: 
         turn-rate bound is not met.
     starts_per_room : int
         Start points are drawn from a fixed, seeded pool of this many cells per room, so
-        one Dijkstra per pool cell serves every trajectory from it (the speed trick); end
-        points are any cell of the end room.
+        on small planning graphs one Dijkstra per pool cell serves every trajectory from it;
+        end points are any cell of the end room.
     center_weight, preferred_clearance_m : float
         Cell cost ``1 + center_weight * max(0, 1 - clearance / preferred_clearance_m)`` per
         metre: paths keep away from walls where there is room.
@@ -689,8 +867,10 @@ def room_trajectories(plan: FloorPlan, *, count: int = 1000, seed=0, speed_mps: 
     so every door at least ``2 clearance_m + 0.4 grid_resolution_m`` wide (0.58 m for 0.25 m
     and 0.2 m) is walkable whatever its alignment to the grid; nodes whose cells touch are
     joined, weighted by length times cost; (2) for each trajectory a seeded draw picks two
-    distinct reachable rooms, a pool start cell and an end cell; (3) Dijkstra
-    (``scipy.sparse.csgraph``) from the start cell, cached per start; (4) the cell path is
+    distinct reachable rooms, a pool start cell and an end cell; (3) the shortest
+    path: on graphs of at most ``_TREE_MAX_NODES`` nodes from a Dijkstra tree
+    (``scipy.sparse.csgraph``) of the start cell, cached per start, on larger ones by A* with
+    a landmark heuristic (docs/model.md, "Room-to-room planning at scale"); (4) the cell path is
     resampled densely, smoothed with a Gaussian filter and followed by the unicycle (heading
     from the curve, positions integrated); (5) samples that smoothing pushed closer than
     ``clearance_m`` to a wall move the curve away from that wall with a smooth bump
@@ -783,8 +963,8 @@ def room_trajectories(plan: FloorPlan, *, count: int = 1000, seed=0, speed_mps: 
         out.append(Trajectory(xy=xy, theta=theta, v=v, omega=omega, ts_s=ts_s,
                               name=f"rooms-{len(out):04d}", start_room=a, end_room=b))
     log.info("room trajectories on %s: %d made (%d pushed off a wall), %d draws, rejections "
-             "%s, %d Dijkstra runs", plan.name, len(out), repaired, attempts, rejected,
-             len(grid._pred))
+             "%s, %d shortest-path trees, %d A* node expansions", plan.name, len(out), repaired,
+             attempts, rejected, len(grid._pred), grid.n_expanded)
     grid._pred.clear()  # the cached grid keeps its graph, not the predecessor lists
     return tuple(out)
 

@@ -17,11 +17,11 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 import scipy.sparse
 import shapely
 
+from .._lazy import njit
 from ..config import CameraConfig, RgbdConfig
 from ..errors import InputError
 from ..geometry.candidates import sector_rings
@@ -148,7 +148,7 @@ def _point_grid(points: np.ndarray, cell: float) -> _Grid:
     return _Grid(float(lo[0]), float(lo[1]), cell, nx, ny, np.cumsum(ptr), order)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _seg_cells(walls, x0, y0, cell, nx, ny, out_w, out_c, count_only):
     """Register each wall in every cell whose disc of radius cell/sqrt2 it touches."""
     n = 0
@@ -195,7 +195,7 @@ def _wall_grid(walls: np.ndarray, cell: float) -> _Grid:
     return _Grid(x0, y0, cell, nx, ny, np.cumsum(ptr), out_w[order])
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _sector_bbox(ax, ay, th, far, beta):
     """Bounding box of the sector of radius ``far`` around bearing ``th`` (with its apex)."""
     xmin, xmax, ymin, ymax = ax, ax, ay, ay
@@ -216,14 +216,14 @@ def _sector_bbox(ax, ay, th, far, beta):
     return xmin, xmax, ymin, ymax
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _cell_range(lo, hi, o, cell, n):
     i0 = int(math.floor((lo - o) / cell))
     i1 = int(math.floor((hi - o) / cell))
     return max(0, i0), min(n - 1, i1)
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _seg_point_dist2(px, py, ax, ay, bx, by):
     dx, dy = bx - ax, by - ay
     L2 = dx * dx + dy * dy
@@ -235,7 +235,7 @@ def _seg_point_dist2(px, py, ax, ay, bx, by):
     return ex * ex + ey * ey
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _crosses(px, py, qx, qy, ax, ay, bx, by):
     """Segments p-q and a-b cross (half-open orientation convention, see visible_candidates)."""
     o1 = (qx - px) * (ay - py) - (qy - py) * (ax - px)
@@ -247,7 +247,7 @@ def _crosses(px, py, qx, qy, ax, ay, bx, by):
     return (o3 > 0) != (o4 > 0)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _gather_items(grid, xmin, xmax, ymin, ymax, k, stamp, local):
     """Distinct items of the grid cells overlapping a box, in cell order, into ``local``.
 
@@ -275,7 +275,7 @@ def _gather_items(grid, xmin, xmax, ymin, ymax, k, stamp, local):
 # --------------------------------------------------------------------------- candidates
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _visible_candidates_chunk(poses, k0, k1, cand, cgrid, walls, wgrid, near, far, beta, mount,
                               counts, out, stamp, local):
     n = 0
@@ -400,7 +400,7 @@ def visible_candidates(poses, candidates, walls, camera: CameraConfig) -> scipy.
 # --------------------------------------------------------------------------- walls
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _clip_halfplane(t0, t1, h0, h1):
     """Clip parameter interval [t0, t1] of a segment to {h >= 0}, h linear from h0 to h1."""
     if h0 < 0 and h1 < 0:
@@ -413,7 +413,7 @@ def _clip_halfplane(t0, t1, h0, h1):
     return t0, min(t1, tc)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _visible_walls_chunk(poses, k0, k1, walls, wgrid, near, far, beta, mount, n_rays, min_len,
                          counts, out_w, out_l, stamp, gathered, local, scratch):
     n = 0

@@ -6,21 +6,21 @@ methods that call them.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from .._lazy import njit
 from ..problem import CoverageProblem
 from .result import Placement, Status, check_options, make_placement
 
 __all__ = ["greedy", "greedy_prune", "greedy_order", "prune", "greedy_kernel", "prune_kernel",
            "kernel_arrays", "heap_push", "heap_pop"]
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _less(k1, j1, k2, j2):
     return k1 < k2 or (k1 == k2 and j1 < j2)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def heap_push(keys, ids, n, key, j):
     """Push ``(key, j)`` on the binary min-heap ``keys[:n], ids[:n]``; returns the new size.
 
@@ -41,7 +41,7 @@ def heap_push(keys, ids, n, key, j):
     return n + 1
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def heap_pop(keys, ids, n):
     key = keys[0]
     j = ids[0]
@@ -66,7 +66,7 @@ def heap_pop(keys, ids, n):
     return key, j, n
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def greedy_kernel(row_ptr, row_cols, col_ptr, col_rows, need, costs, selected):
     """Lazy-priority-queue greedy multicover; extends the bool mask ``selected`` in place.
 
@@ -123,7 +123,7 @@ def greedy_kernel(row_ptr, row_cols, col_ptr, col_rows, need, costs, selected):
     return picks[:n_picks], n_open
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def prune_kernel(row_ptr, row_cols, col_ptr, col_rows, need, selected, order):
     """Reverse delete: drop each column of ``order`` whose rows all stay covered.
 

@@ -11,9 +11,9 @@ import sys
 import time
 from pathlib import Path
 
-import highspy
 import numpy as np
 
+from .. import _lazy
 from ..errors import InputError
 from ..problem import CoverageProblem
 from .greedy import greedy_order
@@ -29,6 +29,8 @@ from .result import (
     seed_to_int,
 )
 
+#: imported on first use (about 0.1 s): greedy and the Lagrangian method do not need it
+highspy = _lazy.module("highspy")
 __all__ = ["highs", "build_highs_model", "HIGHS_OPTIONS", "new_highs", "quiet_stdout"]
 
 logger = logging.getLogger(__name__)

@@ -12,10 +12,10 @@ import logging
 import math
 import time
 
-import numba
 import numpy as np
 import scipy.sparse as sp
 
+from .._lazy import njit
 from ..errors import InputError
 from ..problem import CoverageProblem
 from .greedy import greedy_kernel, heap_pop, heap_push, kernel_arrays, prune_kernel
@@ -68,7 +68,7 @@ _STALL = 300        # a subgradient phase ends when its bound gains < 0.1% over 
 
 # =========================================================================== kernels
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _lagrangian_value(col_ptr, col_rows, need, costs, col_active, u, rcost):
     """L(u) on the active columns; fills ``rcost`` (shape (n_cols,), +inf when inactive).
 
@@ -90,7 +90,7 @@ def _lagrangian_value(col_ptr, col_rows, need, costs, col_active, u, rcost):
     return total
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _subgradient_steps(col_ptr, col_rows, need, costs, col_active, u, target, stop_at,
                        n_iter, state, hist, best_u, rcost, s):
     """Run up to ``n_iter`` Held-Karp subgradient steps on u (shape (n_rows,)) in place.
@@ -161,13 +161,13 @@ def _subgradient_steps(col_ptr, col_rows, need, costs, col_active, u, target, st
     return done, flag
 
 
-@numba.njit(cache=True, inline="always")
+@njit(cache=True, inline="always")
 def _score(gamma, mu):
     # CFT's greedy score: Lagrangian cost per newly covered row, or times it when negative.
     return gamma / mu if gamma > 0.0 else gamma * mu
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _open_scores(col_ptr, col_rows, resid, costs, col_active, u, selected, gamma, mu):
     """Fill ``mu_j`` (open rows of j) and ``gamma_j`` for every active unselected column."""
     for j in range(col_ptr.size - 1):
@@ -184,7 +184,7 @@ def _open_scores(col_ptr, col_rows, resid, costs, col_active, u, selected, gamma
         mu[j] = m
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _take(j, row_ptr, row_cols, col_ptr, col_rows, resid, col_active, u, selected, gamma,
           mu):
     """Select column ``j``: lower the needs of its rows and update the scores of the columns
@@ -205,7 +205,7 @@ def _take(j, row_ptr, row_cols, col_ptr, col_rows, resid, col_active, u, selecte
     return closed
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _greedy_lagrangian(row_ptr, row_cols, col_ptr, col_rows, resid_need, costs, col_active,
                        u, selected):
     """CFT greedy on Lagrangian costs; extends the bool mask ``selected`` in place.
@@ -249,7 +249,7 @@ def _greedy_lagrangian(row_ptr, row_cols, col_ptr, col_rows, resid_need, costs, 
     return picks[:n_picks], n_open
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _greedy_lagrangian_scan(row_ptr, row_cols, col_ptr, col_rows, resid_need, costs,
                             col_active, u, selected):
     """:func:`_greedy_lagrangian` by a linear scan per pick instead of a heap.
@@ -302,7 +302,7 @@ def _greedy(core, resid, active, u, selected):
     return kernel(rp, rcols, cp_, cr, resid, costs, active, u, selected)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _selected_rows(col_ptr, col_rows, selected, n_rows, sel_ptr, sel_idx):
     """Fill ``sel_ptr``/``sel_idx`` with the selected columns of every row (CSR); covers."""
     cover = np.zeros(n_rows, dtype=np.int64)
@@ -324,7 +324,7 @@ def _selected_rows(col_ptr, col_rows, selected, n_rows, sel_ptr, sel_idx):
     return cover
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _redundant(col_ptr, col_rows, need, cover, j):
     for p in range(col_ptr[j], col_ptr[j + 1]):
         if cover[col_rows[p]] <= need[col_rows[p]]:
@@ -332,7 +332,7 @@ def _redundant(col_ptr, col_rows, need, cover, j):
     return True
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _local_search(row_ptr, row_cols, col_ptr, col_rows, need, costs, selected, cand,
                   max_passes):
     """Improve the feasible bool mask ``selected`` in place; returns the cost saved.
@@ -444,7 +444,7 @@ def _local_search(row_ptr, row_cols, col_ptr, col_rows, need, costs, selected, c
     return saved
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _wls_flip(row_ptr, row_cols, col_ptr, col_rows, need, j, add, sel, cover, w, score,
               conf, unc, upos, n_unc, slist, spos, n_sel):
     """Add (``add``) or remove column j and update scores, conf flags and the lists."""
@@ -507,7 +507,7 @@ def _wls_flip(row_ptr, row_cols, col_ptr, col_rows, need, j, add, sel, cover, w,
     return n_unc, n_sel
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _wls_pick_removal(slist, n_sel, score, costs, stamp, tabu):
     best = -np.inf
     bj = -1
@@ -522,7 +522,7 @@ def _wls_pick_removal(slist, n_sel, score, costs, stamp, tabu):
     return bj
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _wls_init(row_ptr, row_cols, col_ptr, col_rows, need, costs, start):
     """Weighting-search state for the feasible mask ``start`` (weights 1).
 
@@ -566,7 +566,7 @@ def _wls_init(row_ptr, row_cols, col_ptr, col_rows, need, costs, start):
     return sel, cover, w, score, conf, stamp, unc, upos, slist, spos, ints, cost
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _weighting_search(row_ptr, row_cols, col_ptr, col_rows, need, costs, sel, cover, w,
                       score, conf, stamp, unc, upos, slist, spos, ints, cost, target,
                       n_steps, seed, best):
@@ -671,7 +671,7 @@ def _weighting_search(row_ptr, row_cols, col_ptr, col_rows, need, costs, sel, co
     return best_cost
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _fixed_cover(col_ptr, col_rows, need, fixed):
     """Residual needs ``max(0, need_i - #fixed columns in row i)``, shape (n_rows,)."""
     resid = need.copy()
@@ -1195,7 +1195,7 @@ class _Search:
                 pi *= 1.1
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _row_best(row_ptr, row_cols, rcost, need, k, n_cols):
     """Mask of the need_i + k columns of lowest reduced cost in every row."""
     keep = np.zeros(n_cols, dtype=np.bool_)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import logging
 import time
 
-import highspy
 import numpy as np
 
+from .. import _lazy
 from ..errors import InputError
 from ..problem import CoverageProblem
 from .greedy import greedy_order, prune
@@ -22,6 +22,8 @@ from .result import (
     proven_by_bound,
 )
 
+#: imported on first use (about 0.1 s): greedy and the Lagrangian method do not need it
+highspy = _lazy.module("highspy")
 __all__ = ["lp_round", "LPROUND_OPTIONS", "LP_ALGORITHMS", "threshold_for"]
 
 logger = logging.getLogger(__name__)
