@@ -6,8 +6,10 @@ one that shows no progress bar should not import tqdm's notebook machinery (abou
 - :func:`njit` is ``numba.njit`` with the import of numba deferred to the first call of any
   kernel decorated with it. At that moment every lazy kernel becomes a real numba
   dispatcher (same Python function, same options, so ``cache=True`` finds the same cache
-  entries) and replaces the placeholder wherever an ``lpopt`` module holds it: a kernel that
-  calls another kernel finds a numba dispatcher in its globals, as numba requires.
+  entries) and replaces the placeholder wherever an ``lpopt`` module (or the kernel's own
+  module) holds it: a kernel that calls another kernel finds a numba dispatcher in its
+  globals, as numba requires. Kernels are module-level functions: a kernel that calls a
+  lazy kernel held in a closure variable would not see the dispatcher.
 - :func:`module` returns a stand-in that imports the named module on first attribute access.
 """
 
@@ -57,8 +59,10 @@ def _materialise() -> None:
             mapping[id(lazy)] = lazy.dispatcher
         # Rebind in every lpopt module (the defining one and those that imported the name):
         # numba resolves the kernels a kernel calls through its module's globals.
+        homes = {lazy.py_func.__module__ for lazy in _PENDING}
         for name, mod in list(sys.modules.items()):
-            if mod is None or not (name == "lpopt" or name.startswith("lpopt.")):
+            if mod is None or not (name == "lpopt" or name.startswith("lpopt.")
+                                   or name in homes):
                 continue
             namespace = getattr(mod, "__dict__", {})
             for key, value in list(namespace.items()):

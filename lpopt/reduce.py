@@ -17,9 +17,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
+from ._lazy import njit
 from .errors import InputError
 from .problem import CoverageProblem, readonly
 
@@ -100,7 +100,7 @@ def _rows_equal(ptr_a, idx_a, rows_a, ptr_b, idx_b, rows_b) -> np.ndarray:
     return same
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def take_rows(indptr, indices, order):  # pragma: no cover - compiled
     """The CSR rows ``order`` of (indptr, indices), in that order, without an index temporary."""
     out_ptr = np.zeros(order.size + 1, np.int64)
@@ -301,7 +301,7 @@ def _grown(arr: np.ndarray, size: int, used: int) -> np.ndarray:
     return out
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _dominated_rows(indptr, indices, need, n_cols):  # pragma: no cover - compiled
     """Rows that strictly contain a kept row whose need is at least theirs (rows distinct).
 

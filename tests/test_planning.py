@@ -1,0 +1,103 @@
+"""Room-to-room planning on large graphs: A* with landmarks against Dijkstra, and the paths.
+
+Large planning graphs (more than ``_TREE_MAX_NODES`` nodes) plan every path with A*
+(docs/model.md, "Room-to-room planning at scale"); these tests force that planner on a small
+generated office by lowering the threshold, so they stay fast.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import shapely
+from scipy.sparse import csgraph
+
+from lpopt.geometry import trajectories as T
+from lpopt.geometry.generate import generate_plan
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return generate_plan("office", 1500, 3, min_wall_length_m=0.3)
+
+
+@pytest.fixture(scope="module")
+def grid(plan):
+    return T._planning_grid(plan, 0.2, 0.3, 2.0, 1.0)
+
+
+def _cost(grid, xy):
+    # length of the path in the graph's weights, edge by edge (nodes recovered from xy)
+    node = {tuple(p): i for i, p in enumerate(grid.xy)}
+    ids = [node[tuple(p)] for p in xy]
+    return sum(grid.graph[a, b] for a, b in zip(ids[:-1], ids[1:])), ids
+
+
+def test_astar_paths_are_shortest(grid):
+    main = np.bincount(grid.component).argmax()
+    cells = np.flatnonzero(grid.component == main)
+    rng = np.random.default_rng(0)
+    for _ in range(25):
+        s, t = (int(v) for v in rng.choice(cells, 2, replace=False))
+        dist = csgraph.dijkstra(grid.graph, directed=True, indices=s)[t]
+        xy = grid.path_astar(s, t)
+        cost, ids = _cost(grid, xy)
+        assert ids[0] == s and ids[-1] == t
+        assert all(grid.graph[a, b] > 0 for a, b in zip(ids[:-1], ids[1:]))  # real edges
+        assert cost == pytest.approx(dist, rel=1e-12)
+
+
+def test_astar_landmark_bounds_are_admissible(grid):
+    # the heuristic never exceeds the true distance (else A* could return a longer path)
+    rng = np.random.default_rng(1)
+    main = np.bincount(grid.component).argmax()
+    cells = np.flatnonzero(grid.component == main)
+    grid.path_astar(int(cells[0]), int(cells[0]))  # builds the landmark distances
+    land = grid._scratch[5]
+    t = int(rng.choice(cells))
+    d = csgraph.dijkstra(grid.graph, directed=True, indices=t)
+    v = cells[rng.choice(len(cells), 500)]
+    h_land = np.abs(land[v] - land[t]).max(axis=1)
+    h_line = grid.h_scale * np.linalg.norm(grid.xy[v] - grid.xy[t], axis=1)
+    assert np.all(np.maximum(h_land, h_line) <= d[v] * (1 + 1e-12))
+
+
+def test_large_graph_planner_gives_valid_seeded_paths(plan, grid, monkeypatch):
+    monkeypatch.setattr(T, "_TREE_MAX_NODES", 1000)
+    assert len(grid.xy) > T._TREE_MAX_NODES
+    a = T.room_trajectories(plan, count=40, seed=4)
+    b = T.room_trajectories(plan, count=40, seed=4)
+    assert len(a) == 40 and not grid._pred  # no tree was built
+    assert all(np.array_equal(x.xy, y.xy) and np.array_equal(x.omega, y.omega)
+               for x, y in zip(a, b))
+    T.check_in_free_space(plan, a)
+    xy = np.concatenate([t.xy for t in a])
+    assert plan.clearance(xy).min() >= 0.3 - 1e-9
+    assert all(np.abs(t.omega).max() <= 1.0 for t in a)
+    ends = plan.room_of(np.array([t.xy[[0, -1]] for t in a]).reshape(-1, 2)).reshape(-1, 2)
+    assert np.array_equal(ends, [[t.start_room, t.end_room] for t in a])
+
+
+def test_both_planners_find_paths_of_the_same_cost(plan, grid, monkeypatch):
+    # same draws, same cells: the tree planner and A* return shortest paths of equal cost
+    # (the paths may differ only where several shortest paths tie)
+    rng = np.random.default_rng(2)
+    main = np.bincount(grid.component).argmax()
+    cells = np.flatnonzero(grid.component == main)
+    for _ in range(10):
+        s, t = (int(v) for v in rng.choice(cells, 2, replace=False))
+        tree = grid.path(s, t)
+        star = grid.path_astar(s, t)
+        assert _cost(grid, tree)[0] == pytest.approx(_cost(grid, star)[0], rel=1e-12)
+    grid._pred.clear()
+
+
+def test_room_of_matches_a_pass_per_room(plan):
+    rng = np.random.default_rng(3)
+    x0, y0, x1, y1 = plan.bounds
+    xy = np.column_stack([rng.uniform(x0, x1, 4000), rng.uniform(y0, y1, 4000)])
+    xy = np.concatenate([xy, shapely.get_coordinates([r.polygon for r in plan.rooms])])
+    want = np.full(len(xy), -1)
+    for i in range(plan.n_rooms - 1, -1, -1):
+        want[shapely.intersects_xy(plan.rooms[i].polygon, xy[:, 0], xy[:, 1])] = i
+    assert np.array_equal(plan.room_of(xy), want)
