@@ -79,9 +79,56 @@ def _lambda_max_xy(P):
     return 0.5 * (a + c) + np.sqrt(half * half + b * b)
 
 
+#: A start leaves the batch when the newest start bounds it: P_old <= P_new + _BOUND_TOL s I
+#: in the PSD order, s the largest diagonal entry of P_new (checked by a Cholesky
+#: factorisation). Measured on Willow with RGB-D: P_old - P_new has largest eigenvalue about
+#: 1e-18 s ten steps after a start, and its smallest about -0.05 s (docs/model.md, "Early end
+#: of a start").
+_BOUND_TOL = 1e-12
+#: The suspended start's answer (no clause) is taken only when every start of its bounding
+#: chain stayed below (1 - _BOUND_MARGIN) xi^2 while active; otherwise it is propagated
+#: again from its saved state, exactly as without suspension.
+_BOUND_MARGIN = 1e-6
+#: Steps between two bound checks (each compares every active start with the newest and
+#: the oldest one; every step would cost the trajectories that do exceed xi about 10 %).
+_CHECK_EVERY = 8
+
+
+@njit(cache=True)
+def _bounded_by(P, a, b, tol, D):
+    # whether P[:, b] + tol s I - P[:, a] is positive definite (s = max diagonal of P[:, b])
+    s = P[0, b]
+    for i in range(1, 5):
+        if P[6 * i, b] > s:
+            s = P[6 * i, b]
+    for i in range(5):  # the diagonal first: most pairs fail there (an older start is wider)
+        if not P[6 * i, b] + tol * s - P[6 * i, a] > 0.0:
+            return False
+    for i in range(5):
+        for j in range(5):
+            D[i, j] = P[5 * i + j, b] - P[5 * i + j, a]
+        D[i, i] += tol * s
+    for j in range(5):
+        d = D[j, j]
+        for m in range(j):
+            d -= D[j, m] * D[j, m]
+        if not d > 0.0:
+            return False
+        d = np.sqrt(d)
+        D[j, j] = d
+        for i in range(j + 1, 5):
+            v = D[i, j]
+            for m in range(j):
+                v -= D[i, m] * D[j, m]
+            D[i, j] = v / d
+    return True
+
+
 @njit(cache=True, fastmath={"contract", "arcp", "nsz"})
-def violation_steps(F, Q, meas_ptr, meas_h, meas_var, P0, is_start, xi2):
-    """For every start q (``is_start[q]``), the first step k > q with f(P_k)^2 > xi2.
+def _propagate(F, Q, meas_ptr, meas_h, meas_var, start_step, start_P, xi2, suspend, tol,
+               near2):
+    """Propagate starts ``start_P[i]`` (after step ``start_step[i]``, sorted) to their first
+    step with f(P)^2 > xi2; see :func:`violation_steps`.
 
     All active starts are propagated together step by step: they share F_k, Q_k and the
     measurement rows of step k, so their covariances are stored entry-major, ``P[e, a]``
@@ -89,34 +136,21 @@ def violation_steps(F, Q, meas_ptr, meas_h, meas_var, P0, is_start, xi2):
     that the compiler vectorises. Only the nonzero terms of F_k - I and of each measurement
     row are applied.
 
-    Parameters
-    ----------
-    F, Q : (K, 5, 5) float64
-        Transition and process-noise matrices; ``F[k]`` maps step k-1 to step k.
-    meas_ptr : (K+1,) int64
-        Rows ``meas_ptr[k]:meas_ptr[k+1]`` of ``meas_h``/``meas_var`` are the scalar
-        measurements of step k.
-    meas_h : (M, 5) float64
-    meas_var : (M,) float64
-    P0 : (K, 5, 5) float64
-        Covariance assigned at a start (the reset covariance for that pose).
-    is_start : (K,) bool
-    xi2 : float
-        Squared uncertainty bound [m^2].
+    With ``suspend``, every ``_CHECK_EVERY`` steps each active start that the newest or the
+    oldest active start bounds (:func:`_bounded_by`) leaves the batch: its state is saved
+    with the step and the bounding start. ``clean[i]`` is False once start i came above ``near2`` while active.
 
-    Returns
-    -------
-    starts, stops : (S,) int64
-        Every start in increasing order and its first violating step, or -1 when the
-        trajectory ends first.
+    Returns stops (-1: reached the end or suspended), dominator (-1: not suspended),
+    suspended_at, saved (S, 25) and clean, all per start.
     """
     K = F.shape[0]
-    n_starts = 0
-    for k in range(K):
-        if is_start[k]:
-            n_starts += 1
-    starts = np.empty(n_starts, np.int64)
+    n_starts = start_step.shape[0]
     stops = np.full(n_starts, -1, np.int64)
+    dominator = np.full(n_starts, -1, np.int64)
+    suspended_at = np.full(n_starts, -1, np.int64)
+    saved = np.zeros((n_starts, 25))
+    clean = np.ones(n_starts, np.bool_)
+    D = np.empty((5, 5))
     P = np.empty((25, max(n_starts, 1)))
     T = np.empty((25, max(n_starts, 1)))
     Ph = np.empty((5, max(n_starts, 1)))
@@ -191,6 +225,8 @@ def violation_steps(F, Q, meas_ptr, meas_h, meas_var, P0, is_start, xi2):
             while a < n:
                 half = 0.5 * (P[0, a] - P[6, a])
                 lam = 0.5 * (P[0, a] + P[6, a]) + np.sqrt(half * half + P[1, a] * P[1, a])
+                if lam > near2:
+                    clean[slot_of[a]] = False
                 if lam > xi2:
                     stops[slot_of[a]] = k
                     n -= 1
@@ -200,14 +236,130 @@ def violation_steps(F, Q, meas_ptr, meas_h, meas_var, P0, is_start, xi2):
                         slot_of[a] = slot_of[n]
                 else:
                     a += 1
-        if is_start[k]:
-            starts[next_start] = k
+            if suspend and n > 2 and k % _CHECK_EVERY == 0:
+                newest = 0
+                oldest = 0
+                for a in range(1, n):
+                    if slot_of[a] > slot_of[newest]:
+                        newest = a
+                    if slot_of[a] < slot_of[oldest]:
+                        oldest = a
+                s_new, s_old = slot_of[newest], slot_of[oldest]
+                a = 0
+                while a < n:
+                    i = slot_of[a]
+                    by = -1
+                    if i != s_new and i != s_old:
+                        if _bounded_by(P, a, newest, tol, D):
+                            by = s_new
+                        elif _bounded_by(P, a, oldest, tol, D):
+                            by = s_old
+                    if by >= 0:
+                        for e in range(25):
+                            saved[i, e] = P[e, a]
+                        dominator[i] = by
+                        suspended_at[i] = k
+                        n -= 1
+                        if a != n:
+                            for e in range(25):
+                                P[e, a] = P[e, n]
+                            slot_of[a] = slot_of[n]
+                            if newest == n:
+                                newest = a
+                            if oldest == n:
+                                oldest = a
+                    else:
+                        a += 1
+        while next_start < n_starts and start_step[next_start] == k:
             for r in range(5):
                 for c in range(5):
-                    P[5 * r + c, n] = P0[k, r, c]
+                    P[5 * r + c, n] = start_P[next_start, r, c]
             slot_of[n] = next_start
             next_start += 1
             n += 1
+    return stops, dominator, suspended_at, saved, clean
+
+
+@njit(cache=True)
+def violation_steps(F, Q, meas_ptr, meas_h, meas_var, P0, is_start, xi2):
+    """For every start q (``is_start[q]``), the first step k > q with f(P_k)^2 > xi2.
+
+    The batched propagation of :func:`_propagate`, with an early end for starts whose answer
+    is already known: when another active start q' (the newest or the oldest) bounds an
+    active start q in the PSD order (``P_q <= P_q' + tol I``, :func:`_bounded_by`; the oldest active start is
+    tried too: in a corridor the older start is the wider along it), every later covariance
+    of q stays below that of q' (the Riccati recursion is monotone, docs/model.md, "Reset
+    covariance"), so if q' never exceeds xi, neither does q. q is then set aside with its
+    state; at the end, a set-aside start whose bounding chain reached the end of the
+    trajectory staying below ``(1 - _BOUND_MARGIN) xi2`` emits nothing, and every other one
+    is propagated again from its saved state (a second pass, the same arithmetic), so the
+    result is the one of the plain batched loop. This removes the O(K^2) work of
+    trajectories that never exceed xi (typical with RGB-D: a new start bounds the older ones
+    within a few steps), while starts that do exceed xi cost what they cost before.
+
+    Parameters
+    ----------
+    F, Q : (K, 5, 5) float64
+        Transition and process-noise matrices; ``F[k]`` maps step k-1 to step k.
+    meas_ptr : (K+1,) int64
+        Rows ``meas_ptr[k]:meas_ptr[k+1]`` of ``meas_h``/``meas_var`` are the scalar
+        measurements of step k.
+    meas_h : (M, 5) float64
+    meas_var : (M,) float64
+    P0 : (K, 5, 5) float64
+        Covariance assigned at a start (the reset covariance for that pose).
+    is_start : (K,) bool
+    xi2 : float
+        Squared uncertainty bound [m^2].
+
+    Returns
+    -------
+    starts, stops : (S,) int64
+        Every start in increasing order and its first violating step, or -1 when the
+        trajectory ends first.
+    """
+    starts = np.flatnonzero(is_start).astype(np.int64)
+    S = starts.shape[0]
+    start_P = np.empty((S, 5, 5))
+    for i in range(S):
+        start_P[i] = P0[starts[i]]
+    near2 = (1.0 - _BOUND_MARGIN) * xi2
+    stops, dominator, suspended_at, saved, clean = _propagate(
+        F, Q, meas_ptr, meas_h, meas_var, starts, start_P, xi2, True, _BOUND_TOL, near2)
+    # chain_ok[i]: i and every start bounding it stayed below near2 while active, and the
+    # last of the chain reached the end of the trajectory. A start's dominator was active
+    # when it was set aside, so it is set aside later or never: resolve in that order.
+    key = np.where(dominator >= 0, suspended_at, F.shape[0])
+    order = np.argsort(-key, kind="mergesort")
+    chain_ok = np.zeros(S, np.bool_)
+    n_again = 0
+    for i in order:
+        d = dominator[i]
+        if d < 0:
+            chain_ok[i] = clean[i] and stops[i] < 0
+        else:
+            chain_ok[i] = clean[i] and chain_ok[d]
+            if not chain_ok[d]:
+                n_again += 1
+    if n_again:
+        again = np.empty(n_again, np.int64)
+        j = 0
+        for i in range(S):
+            d = dominator[i]
+            if d >= 0 and not chain_ok[d]:
+                again[j] = i
+                j += 1
+        order = np.argsort(suspended_at[again], kind="mergesort")
+        again = again[order]
+        step2 = suspended_at[again]
+        P2 = np.empty((n_again, 5, 5))
+        for j in range(n_again):
+            for e in range(25):
+                P2[j, e // 5, e % 5] = saved[again[j], e]
+        stops2, _, _, _, _ = _propagate(F, Q, meas_ptr, meas_h, meas_var, step2, P2, xi2,
+                                        False, _BOUND_TOL, near2)
+        for j in range(n_again):
+            stops[again[j]] = stops2[j]
     return starts, stops
 
 
