@@ -285,9 +285,9 @@ def violation_steps(F, Q, meas_ptr, meas_h, meas_var, P0, is_start, xi2):
     """For every start q (``is_start[q]``), the first step k > q with f(P_k)^2 > xi2.
 
     The batched propagation of :func:`_propagate`, with an early end for starts whose answer
-    is already known: when another active start q' (the newest or the oldest) bounds an
-    active start q in the PSD order (``P_q <= P_q' + tol I``, :func:`_bounded_by`; the oldest active start is
-    tried too: in a corridor the older start is the wider along it), every later covariance
+    is already known: when another active start q' (the newest one, or the oldest: in a
+    corridor the older start is the wider along it) bounds an active start q in the PSD
+    order (``P_q <= P_q' + tol I``, :func:`_bounded_by`), every later covariance
     of q stays below that of q' (the Riccati recursion is monotone, docs/model.md, "Reset
     covariance"), so if q' never exceeds xi, neither does q. q is then set aside with its
     state; at the end, a set-aside start whose bounding chain reached the end of the

@@ -1,0 +1,111 @@
+"""The early end of bounded starts in ``_kernels.violation_steps`` changes no stop.
+
+``violation_steps`` sets aside a start that another active start bounds in the PSD order and
+decides it at the end of the trajectory or propagates it again (docs/model.md, "Early end of
+a start"). Its stops must be exactly those of the plain batched loop
+(``_propagate(..., suspend=False)``, the kernel before the change) on real trajectories of the
+corridor and Willow, with and without RGB-D, at the built-in bound and at a tight one. The
+test also checks that both branches ran: starts decided without propagation to the end, and
+starts propagated again because the start bounding them exceeded xi.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lpopt import _kernels
+from lpopt.coverage import setup_from_environment
+from lpopt.scenario import build_environment, load_scenario, with_sensors
+from lpopt.sensors.ekf import reset_covariances, trajectory_states
+from lpopt.sensors.linearise import linearise
+from lpopt.sensors.visibility import visible_candidates
+
+SEEN = {"set_aside": 0, "decided": 0, "again": 0}
+
+
+def _inputs(traj, setup):
+    states = trajectory_states(traj)
+    lin = linearise(states, traj.ts_s, setup.robot, setup.noise,
+                    walls=setup.walls if setup.use_walls else None,
+                    rgbd=setup.rgbd if setup.use_walls else None)
+    vis = visible_candidates(states[:, :3], setup.candidates, setup.walls, setup.camera)
+    is_start = np.asarray((vis != 0).sum(axis=1)).ravel() > 0
+    is_start[0] = True
+    P0 = reset_covariances(states[:, 2], setup.robot, setup.noise, setup.camera,
+                           base=setup.reset_base)
+    xi = float(setup.placement.xi_m)
+    return (np.ascontiguousarray(lin.F), np.ascontiguousarray(lin.Q),
+            np.ascontiguousarray(lin.meas_ptr, dtype=np.int64),
+            np.ascontiguousarray(lin.meas_h).reshape(-1, 5), np.ascontiguousarray(lin.meas_var),
+            np.ascontiguousarray(P0), is_start, xi * xi)
+
+
+def _check(scenario, trajs):
+    env = build_environment(scenario)
+    setup = setup_from_environment(env, scenario)
+    for t in trajs(env):
+        F, Q, ptr, H, var, P0, is_start, xi2 = _inputs(t, setup)
+        starts, stops = _kernels.violation_steps(F, Q, ptr, H, var, P0, is_start, xi2)
+        st = np.flatnonzero(is_start).astype(np.int64)
+        near2 = (1 - _kernels._BOUND_MARGIN) * xi2
+        plain = _kernels._propagate(F, Q, ptr, H, var, st, np.ascontiguousarray(P0[st]), xi2,
+                                    False, _kernels._BOUND_TOL, near2)[0]
+        assert np.array_equal(starts, st)
+        assert np.array_equal(stops, plain)
+        # which branch each set-aside start took
+        s1, dom, _, _, _ = _kernels._propagate(F, Q, ptr, H, var, st,
+                                               np.ascontiguousarray(P0[st]), xi2, True,
+                                               _kernels._BOUND_TOL, near2)
+        aside = dom >= 0
+        SEEN["set_aside"] += int(aside.sum())
+        SEEN["decided"] += int((aside & (plain < 0)).sum())
+        SEEN["again"] += int((aside & (plain >= 0)).sum())
+
+
+@pytest.mark.parametrize("rgbd", [False, True])
+@pytest.mark.parametrize("xi_m", [None, 0.09])
+def test_bounded_starts_keep_every_stop_on_the_corridor(rgbd, xi_m):
+    scen = with_sensors(load_scenario("corridor"), rgbd).replace(trajectories={"count": 8})
+    if xi_m is not None:
+        scen = scen.replace(placement={"xi_m": xi_m})
+    _check(scen, lambda env: env.trajectories[:4])
+
+
+@pytest.mark.parametrize("rgbd", [False, True])
+@pytest.mark.parametrize("xi_m", [None, 0.075])
+def test_bounded_starts_keep_every_stop_on_willow(rgbd, xi_m):
+    scen = with_sensors(load_scenario("willow"), rgbd)
+    if xi_m is not None:
+        scen = scen.replace(placement={"xi_m": xi_m})
+    _check(scen, lambda env: env.trajectories[::250])
+
+
+def test_set_aside_starts_were_decided_on_real_paths():
+    # runs after the parametrised cases above (file order): with RGB-D most starts are
+    # decided without being propagated to the end
+    assert SEEN["decided"] > 1000, SEEN
+
+
+def test_set_aside_start_is_propagated_again_when_its_bound_exceeds_xi():
+    # dead reckoning only (no rows): P grows by Q = 1e-3 I each step. Start 2 begins wider
+    # than start 1 is then, so at the first check (step 8) it bounds start 1, which is set
+    # aside (start 0, the oldest, is the other candidate bound and stays); start 2 exceeds
+    # xi first, so start 1 must be propagated again to its own stop.
+    K = 200
+    F = np.repeat(np.eye(5)[None], K, axis=0)
+    Q = np.repeat((1e-3 * np.eye(5))[None], K, axis=0)
+    P0 = np.repeat((1e-3 * np.eye(5))[None], K, axis=0)
+    P0[2] = 5e-3 * np.eye(5)
+    is_start = np.zeros(K, bool)
+    is_start[[0, 1, 2]] = True
+    ptr = np.zeros(K + 1, np.int64)
+    H, var = np.zeros((0, 5)), np.zeros(0)
+    xi2 = 0.1005
+    starts, stops = _kernels.violation_steps(F, Q, ptr, H, var, P0, is_start, xi2)
+    _, dom, at, _, _ = _kernels._propagate(F, Q, ptr, H, var, starts,
+                                           np.ascontiguousarray(P0[starts]), xi2, True,
+                                           _kernels._BOUND_TOL, (1 - 1e-6) * xi2)
+    assert dom.tolist() == [-1, 2, -1] and at[1] == 8  # start 1 set aside under start 2
+    # by hand: start q exceeds at the first k with P0[q] + (k - q) 1e-3 > xi2
+    assert stops.tolist() == [100, 101, 98]
