@@ -10,7 +10,10 @@ Measured side by side in one run on the same trajectories:
    lowered step by step towards f(P_reset) until the subset emits clauses, and the run stops
    with an error if the two differ or if no configuration could be made to emit any;
 3. how close to the machine (``ratio`` rows): the (start, step) pairs the batched kernel
-   propagates per second on one core, the floating-point operations it executes per pair
+   answers for per second on one core (every step of a start up to its stop or the end of
+   the trajectory; with RGB-D the kernel propagates fewer, setting bounded starts aside,
+   docs/model.md "Early end of a start", so the rate and the flop rate then count the work
+   a plain loop would do), the floating-point operations it executes per pair
    (counted from the nonzero terms of each step's F - I and measurement rows, as the kernel
    applies them) and per dense 5x5 step (F P F^T + Q and the stacked update, no
    sparsity), against this machine's measured peak: a float64 matrix product (numpy dgemm,

@@ -20,9 +20,10 @@ import importlib
 import sys
 import threading
 
-__all__ = ["njit", "module", "compile_kernels", "numba_loaded"]
+__all__ = ["njit", "module", "compile_kernels", "numba_loaded", "run_small"]
 
 _LOCK = threading.RLock()
+_INTERPRET = threading.local()
 _PENDING: list["LazyKernel"] = []
 _READY = False
 
@@ -37,6 +38,8 @@ class LazyKernel:
         functools.update_wrapper(self, py_func)
 
     def __call__(self, *args, **kwargs):
+        if getattr(_INTERPRET, "on", False):
+            return self.py_func(*args, **kwargs)
         if self.dispatcher is None:
             _materialise()
         return self.dispatcher(*args, **kwargs)
@@ -88,6 +91,20 @@ def njit(**options):
             return lazy
 
     return wrap
+
+
+def run_small(kernel, *args, small: bool):
+    """Call ``kernel``; when ``small`` and numba is not loaded yet, run its Python source
+    instead (the same code, interpreted, kernels it calls too): importing numba and
+    loading the compiled code from its cache takes about 1-2 s, more than the interpreter
+    needs for a small input. The answer is the same either way."""
+    if not small or numba_loaded() or not isinstance(kernel, LazyKernel):
+        return kernel(*args)
+    _INTERPRET.on = True
+    try:
+        return kernel.py_func(*args)
+    finally:
+        _INTERPRET.on = False
 
 
 def compile_kernels() -> None:

@@ -3,6 +3,7 @@ and lazily compiled kernels give the same answers once numba is loaded."""
 
 from __future__ import annotations
 
+import importlib
 import json
 import subprocess
 import sys
@@ -28,7 +29,7 @@ def test_importing_the_package_loads_no_heavy_dependency():
                          check=True).stdout
     got = json.loads(out.strip().splitlines()[-1])
     assert got["before"] == []  # numba, cvxpy, matplotlib, tqdm, highspy: none yet
-    assert got["numba_after"]  # greedy runs a compiled kernel: numba comes in then
+    assert not got["numba_after"]  # a small greedy runs interpreted (SMALL_NNZ)
     assert not got["cvxpy_after"]
     assert got["objective"] == 463  # scp41's greedy value (the CLI's answer)
 
@@ -52,3 +53,39 @@ def test_lazy_kernels_that_call_kernels():
     assert _outer(np.arange(4.0)) == 12.0
     assert _inner(1.5) == 3.0
     assert _lazy.numba_loaded()
+
+
+def _interpreted(kernel, *args):
+    _lazy._INTERPRET.on = True
+    try:
+        return kernel.py_func(*args)
+    finally:
+        _lazy._INTERPRET.on = False
+
+
+def test_interpreted_greedy_and_prune_equal_the_compiled_kernels():
+    import scipy.sparse as sp
+
+    from lpopt.problem import CoverageProblem
+    g = importlib.import_module("lpopt.solvers.greedy")
+
+    rng = np.random.default_rng(0)
+    for trial in range(20):
+        m, n = int(rng.integers(5, 60)), int(rng.integers(5, 80))
+        a = sp.random(m, n, density=0.15, random_state=trial, format="csr") != 0
+        need = rng.integers(1, 3, m)
+        costs = rng.choice([1.0, 2.0, 3.5], n) if trial % 2 else np.ones(n)
+        prob = CoverageProblem(a, need=need, costs=costs)
+        args = g.kernel_arrays(prob)
+        init = rng.random(n) < 0.1
+        p1, o1 = g.greedy_kernel(*args, init.copy())
+        p2, o2 = _interpreted(g.greedy_kernel, *args, init.copy())
+        assert np.array_equal(p1, p2) and o1 == o2
+        sel = np.zeros(n, bool)
+        sel[p1] = True
+        sel |= init
+        order = np.flatnonzero(sel)[::-1].astype(np.int64)
+        s1, s2 = sel.copy(), sel.copy()
+        d1 = g.prune_kernel(*args[:5], s1, order)
+        d2 = _interpreted(g.prune_kernel, *args[:5], s2, order)
+        assert d1 == d2 and np.array_equal(s1, s2)

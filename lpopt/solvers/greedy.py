@@ -8,12 +8,19 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import _lazy
 from .._lazy import njit
 from ..problem import CoverageProblem
 from .result import Placement, Status, check_options, make_placement
 
 __all__ = ["greedy", "greedy_prune", "greedy_order", "prune", "greedy_kernel", "prune_kernel",
            "kernel_arrays", "heap_push", "heap_pop"]
+
+#: Problems with at most this many nonzeros run the greedy and prune kernels interpreted
+#: when numba is not loaded yet (``lpopt._lazy.run_small``): scp41 (nnz 3,970) takes about
+#: 0.1 s that way, importing numba and loading the compiled kernels 1-2 s.
+SMALL_NNZ = 20_000
+
 
 @njit(cache=True, inline="always")
 def _less(k1, j1, k2, j2):
@@ -183,8 +190,9 @@ def greedy_order(problem: CoverageProblem, initial: np.ndarray | None = None) ->
     rp, rc, cp_, cr, need, costs = kernel_arrays(problem)
     mask = (np.zeros(problem.n_cols, dtype=np.bool_) if initial is None
             else np.array(initial, dtype=np.bool_))
-    picks, n_open = greedy_kernel(rp, rc, cp_, cr, need, costs, mask)
-    return picks, int(n_open)
+    picks, n_open = _lazy.run_small(greedy_kernel, rp, rc, cp_, cr, need, costs, mask,
+                                    small=problem.nnz <= SMALL_NNZ)
+    return np.asarray(picks, dtype=np.int64), int(n_open)
 
 
 def prune(problem: CoverageProblem, selected: np.ndarray, order: np.ndarray) -> np.ndarray:
@@ -206,7 +214,8 @@ def prune(problem: CoverageProblem, selected: np.ndarray, order: np.ndarray) -> 
     rp, rc, cp_, cr, need, _ = kernel_arrays(problem)
     mask = np.zeros(problem.n_cols, dtype=np.bool_)
     mask[np.asarray(selected, dtype=np.int64)] = True
-    prune_kernel(rp, rc, cp_, cr, need, mask, np.asarray(order, dtype=np.int64))
+    _lazy.run_small(prune_kernel, rp, rc, cp_, cr, need, mask,
+                    np.asarray(order, dtype=np.int64), small=problem.nnz <= SMALL_NNZ)
     return np.flatnonzero(mask)
 
 
