@@ -93,11 +93,13 @@ def test_both_planners_find_paths_of_the_same_cost(plan, grid, monkeypatch):
 
 
 def test_room_of_matches_a_pass_per_room(plan):
+    # few points (one box test for all rooms) and many (a sorted slice per room)
     rng = np.random.default_rng(3)
     x0, y0, x1, y1 = plan.bounds
-    xy = np.column_stack([rng.uniform(x0, x1, 4000), rng.uniform(y0, y1, 4000)])
-    xy = np.concatenate([xy, shapely.get_coordinates([r.polygon for r in plan.rooms])])
-    want = np.full(len(xy), -1)
-    for i in range(plan.n_rooms - 1, -1, -1):
-        want[shapely.intersects_xy(plan.rooms[i].polygon, xy[:, 0], xy[:, 1])] = i
-    assert np.array_equal(plan.room_of(xy), want)
+    for n in (50, 60000):
+        xy = np.column_stack([rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)])
+        xy = np.concatenate([xy, shapely.get_coordinates([r.polygon for r in plan.rooms])])
+        want = np.full(len(xy), -1)
+        for i in range(plan.n_rooms - 1, -1, -1):
+            want[shapely.intersects_xy(plan.rooms[i].polygon, xy[:, 0], xy[:, 1])] = i
+        assert np.array_equal(plan.room_of(xy), want)

@@ -398,6 +398,15 @@ class FloorPlan:
             return out
         # only the points inside a room's bounding box are tested against it (points sorted
         # by x, a slice per room): a building of 750 rooms would test every point 750 times
+        b = self._room_bounds
+        if len(xy) * len(b) <= 1 << 20:  # few points (a path's ends): one box test for all
+            inbox = ((xy[:, None, 0] >= b[None, :, 0]) & (xy[:, None, 0] <= b[None, :, 2])
+                     & (xy[:, None, 1] >= b[None, :, 1]) & (xy[:, None, 1] <= b[None, :, 3]))
+            for i in np.flatnonzero(inbox.any(axis=0))[::-1]:
+                sel = np.flatnonzero(inbox[:, i])
+                inside = shapely.intersects_xy(self._room_geoms[i], xy[sel, 0], xy[sel, 1])
+                out[sel[inside]] = i
+            return out
         order = np.argsort(xy[:, 0], kind="stable")
         xs = xy[order, 0]
         for i in range(len(self.rooms) - 1, -1, -1):
