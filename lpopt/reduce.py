@@ -18,12 +18,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from ._lazy import njit
 from .errors import InputError
 from .problem import CoverageProblem, readonly
 
-__all__ = ["Reduction", "reduce_problem", "merge_identical_rows", "RowMerger", "take_rows"]
+__all__ = ["Reduction", "reduce_problem", "merge_identical_rows", "RowMerger", "take_rows",
+           "Component", "components"]
 
 
 def merge_identical_rows(indptr: np.ndarray, indices: np.ndarray):
@@ -384,15 +386,105 @@ def _dominated_rows(indptr, indices, need, n_cols):  # pragma: no cover - compil
     return drop
 
 
-def reduce_problem(problem: CoverageProblem) -> Reduction:
+@njit(cache=True)
+def _dominated_cols(col_ptr, col_rows, row_ptr, row_cols, need, costs, frozen):  # pragma: no cover - compiled
+    """Columns removable by multicover dominance, decided one by one in a fixed order.
+
+    Column j goes when at least ``max_{i in j} need_i`` other columns still present each
+    contain every row of j and cost no more than j (see :func:`reduce_problem`, Notes).
+    Columns are visited by increasing size, then index; a removed column never counts as
+    a dominator afterwards, so each removal is exact for the problem left at that point.
+    Columns with ``frozen`` set (they cover a row that cannot be met) are never removed.
+    Candidates for j come from the row of j with the fewest columns; containment is an
+    exact merge of the two sorted row lists.
+    """
+    n_cols = col_ptr.size - 1
+    size = col_ptr[1:] - col_ptr[:-1]
+    row_len = row_ptr[1:] - row_ptr[:-1]
+    removed = np.zeros(n_cols, dtype=np.bool_)
+    order = np.argsort(size, kind="mergesort")
+    for t in range(n_cols):
+        j = order[t]
+        a0 = col_ptr[j]
+        a1 = col_ptr[j + 1]
+        if a1 == a0 or frozen[j]:
+            continue
+        bmax = 0
+        rare = col_rows[a0]
+        for p in range(a0, a1):
+            i = col_rows[p]
+            if need[i] > bmax:
+                bmax = need[i]
+            if row_len[i] < row_len[rare]:
+                rare = i
+        if bmax == 0:
+            continue
+        found = 0
+        for q in range(row_ptr[rare], row_ptr[rare + 1]):
+            k = row_cols[q]
+            if k == j or removed[k] or size[k] < a1 - a0 or costs[k] > costs[j]:
+                continue
+            # is every row of j a row of k? (both sorted)
+            b = col_ptr[k]
+            b1 = col_ptr[k + 1]
+            ok = True
+            for p in range(a0, a1):
+                i = col_rows[p]
+                while b < b1 and col_rows[b] < i:
+                    b += 1
+                if b == b1 or col_rows[b] != i:
+                    ok = False
+                    break
+            if ok:
+                found += 1
+                if found >= bmax:
+                    break
+        if found >= bmax:
+            removed[j] = True
+    return removed
+
+
+def _rows_round(mat, need, row_ids):
+    """One row pass on the live sub-matrix: need-0 rows, identical rows, dominated rows.
+
+    Returns the kept positions (into ``row_ids``), their needs and the three counts.
+    """
+    live = np.flatnonzero(need > 0)
+    n_zero = need.size - live.size
+    sub_live = mat[live]
+    keep, inverse = merge_identical_rows(sub_live.indptr.astype(np.int64),
+                                         sub_live.indices.astype(np.int64))
+    live_need = need[live].astype(np.int64)
+    rneed = np.zeros(keep.size, dtype=np.int64)
+    np.maximum.at(rneed, inverse, live_need)
+    best = np.flatnonzero(live_need == rneed[inverse])  # rows at their group's maximum
+    first = np.full(keep.size, live.size, dtype=np.int64)
+    np.minimum.at(first, inverse[best], best)
+    reps = live[first] if keep.size else np.zeros(0, dtype=np.int64)
+    n_dup = live.size - reps.size
+    if reps.size:
+        sub = mat[reps]
+        drop = _dominated_rows(sub.indptr.astype(np.int64), sub.indices.astype(np.int64),
+                               rneed, mat.shape[1])
+    else:
+        drop = np.zeros(0, dtype=bool)
+    return reps[~drop], rneed[~drop], int(n_zero), int(n_dup), int(drop.sum())
+
+
+def reduce_problem(problem: CoverageProblem, *, columns: bool = True,
+                   max_rounds: int = 10) -> Reduction:
     """Apply the exact reductions to ``problem`` (docs/model.md, "Reductions"); report before/after counts.
 
-    In order: rows with need 0 are dropped (always satisfied); identical rows are merged
+    Row pass: rows with need 0 are dropped (always satisfied); identical rows are merged
     keeping the largest need; a row that is a strict superset of another row whose need
     is the same or larger is dropped (covering the smaller row ``b`` times covers the
-    larger one ``b`` times); columns that then cover no row are dropped. Rows that cannot
-    be covered (need > size) are kept and never used to drop another row, so the
-    INFEASIBLE message still names them.
+    larger one ``b`` times); columns that then cover no row are dropped. With
+    ``columns`` (default) a column pass follows: column ``j`` is dropped when at least
+    ``max_{i in j} need_i`` other columns each cover every row of ``j`` at no higher cost
+    (multicover column dominance), and the row and column passes alternate until neither
+    removes anything (at most ``max_rounds`` rounds). Rows that cannot be covered (need >
+    size) are kept, never used to drop another row, and their columns are never dropped,
+    so the INFEASIBLE message still names them.
 
     Every feasible placement of the reduced problem, mapped back with
     :meth:`Reduction.to_original`, is feasible for ``problem`` with the same cost, and
@@ -404,56 +496,87 @@ def reduce_problem(problem: CoverageProblem) -> Reduction:
 
     Notes
     -----
+    **Column dominance with needs.** With binary ``x`` and ``need > 1``, ``j subset of k``
+    and ``c_k <= c_j`` do *not* make ``j`` removable: an optimum may need both (a row
+    ``{j, k}`` with need 2). What is exact: if ``t >= max_{i in j} need_i`` columns
+    ``k_1..k_t`` each contain every row of ``j`` and cost at most ``c_j``, take an optimum
+    ``x*`` with ``j``. If some ``k_s`` is not in ``x*``, ``x* - j + k_s`` covers every row
+    at least as often (``k_s`` has all of ``j``'s rows) at no higher cost. If all are in
+    ``x*``, every row ``i`` of ``j`` has ``t >= need_i`` selected columns besides ``j``, so
+    ``x* - j`` is feasible and cheaper. Either way an optimum without ``j`` exists. With
+    need 1 everywhere this is the classic rule (one dominator). Columns are decided one at
+    a time against the columns still present, so chains and identical columns are safe.
+
     Superset search (numba): each row is tested only against the longer rows that
     contain its rarest column, first by a bit signature (a few word operations, exact
     when ``n_cols <= 512``), then by an exact sorted-index check; about
-    ``O(sum_r |posting(rarest(r))|)`` word operations, never a false drop.
+    ``O(sum_r |posting(rarest(r))|)`` word operations, never a false drop. The column pass
+    is the same idea on the transpose: ``O(sum_j |row(rarest(j))| x |j|)``.
     """
+    if isinstance(max_rounds, bool) or not isinstance(max_rounds, (int, np.integer)) \
+            or max_rounds < 1:
+        raise InputError(f"max_rounds: must be an integer >= 1, got {max_rounds!r}")
     mat = problem.matrix
-    need = problem.need
-
-    live = np.flatnonzero(need > 0)
-    n_zero_need = problem.n_rows - live.size
-
-    # Identical rows (the one exact merge, shared with clause generation), keeping for each
-    # group the first row with the largest need.
-    sub_live = mat[live]
-    keep, inverse = merge_identical_rows(sub_live.indptr.astype(np.int64),
-                                         sub_live.indices.astype(np.int64))
-    live_need = need[live].astype(np.int64)
-    rneed = np.zeros(keep.size, dtype=np.int64)
-    np.maximum.at(rneed, inverse, live_need)
-    best = np.flatnonzero(live_need == rneed[inverse])  # rows at their group's maximum
-    first = np.full(keep.size, live.size, dtype=np.int64)
-    np.minimum.at(first, inverse[best], best)
-    reps = live[first] if keep.size else np.zeros(0, dtype=np.int64)
-    n_duplicates = live.size - reps.size
-
-    if reps.size:
-        sub = mat[reps]
-        drop = _dominated_rows(sub.indptr.astype(np.int64), sub.indices.astype(np.int64),
-                              rneed, problem.n_cols)
-    else:
-        drop = np.zeros(0, dtype=bool)
-    kept_rows = reps[~drop]
-    kept_need = rneed[~drop]
-    n_dominated = int(drop.sum())
-
-    sub = mat[kept_rows]
-    used = np.flatnonzero(np.bincount(sub.indices, minlength=problem.n_cols) > 0)
-    reduced = CoverageProblem(sub[:, used], kept_need, problem.costs[used], name=problem.name)
+    row_ids = np.arange(problem.n_rows, dtype=np.int64)
+    col_ids = np.arange(problem.n_cols, dtype=np.int64)
+    need = problem.need.astype(np.int64)
+    costs = problem.costs
+    n_zero = n_dup = n_dom = n_dom_cols = n_empty = 0
+    rounds = 0
+    while True:
+        rounds += 1
+        if not mat.has_sorted_indices:
+            mat = mat.copy()
+            mat.sort_indices()
+        kept, kneed, z, d, dom = _rows_round(mat, need, row_ids)
+        n_zero += z
+        n_dup += d
+        n_dom += dom
+        mat = mat[kept]
+        row_ids = row_ids[kept]
+        need = kneed
+        used = np.flatnonzero(np.bincount(mat.indices, minlength=mat.shape[1]) > 0)
+        n_empty += mat.shape[1] - used.size
+        mat = mat[:, used]
+        col_ids = col_ids[used]
+        costs = costs[used]
+        if not columns or rounds >= max_rounds or mat.shape[1] == 0:
+            break
+        csc = sp.csc_matrix(mat)
+        csc.sort_indices()
+        mat = sp.csr_matrix(mat)
+        mat.sort_indices()
+        row_len = np.diff(mat.indptr)
+        bad_rows = np.flatnonzero(need > row_len)
+        frozen = np.zeros(mat.shape[1], dtype=bool)
+        if bad_rows.size:
+            frozen[np.unique(mat[bad_rows].indices)] = True
+        removed = _dominated_cols(csc.indptr.astype(np.int64), csc.indices.astype(np.int64),
+                                  mat.indptr.astype(np.int64), mat.indices.astype(np.int64),
+                                  need, np.ascontiguousarray(costs, dtype=np.float64), frozen)
+        n_rm = int(removed.sum())
+        if n_rm == 0:
+            break
+        n_dom_cols += n_rm
+        keep_c = np.flatnonzero(~removed)
+        mat = mat[:, keep_c]
+        col_ids = col_ids[keep_c]
+        costs = costs[keep_c]
+    reduced = CoverageProblem(mat, need, costs, name=problem.name)
     return Reduction(
         problem=reduced,
-        column_map=readonly(used.astype(np.int64)),
-        row_map=readonly(kept_rows.astype(np.int64)),
+        column_map=readonly(col_ids.astype(np.int64)),
+        row_map=readonly(row_ids.astype(np.int64)),
         n_rows_before=problem.n_rows,
         n_rows_after=reduced.n_rows,
         n_cols_before=problem.n_cols,
         n_cols_after=reduced.n_cols,
-        n_zero_need_rows=int(n_zero_need),
-        n_duplicate_rows=int(n_duplicates),
-        n_dominated_rows=n_dominated,
-        n_empty_cols=problem.n_cols - int(used.size),
+        n_zero_need_rows=int(n_zero),
+        n_duplicate_rows=int(n_dup),
+        n_dominated_rows=int(n_dom),
+        n_empty_cols=int(n_empty),
+        n_dominated_cols=int(n_dom_cols),
+        n_rounds=int(rounds),
     )
 
 
@@ -472,8 +595,11 @@ class Reduction:
         with the largest need).
     n_rows_before, n_rows_after, n_cols_before, n_cols_after : int
         Sizes before and after.
-    n_zero_need_rows, n_duplicate_rows, n_dominated_rows, n_empty_cols : int
-        How many rows/columns each reduction removed.
+    n_zero_need_rows, n_duplicate_rows, n_dominated_rows, n_empty_cols, n_dominated_cols : int
+        How many rows/columns each reduction removed (summed over the rounds).
+    n_rounds : int
+        Row passes done (the row and column passes alternate until neither removes
+        anything).
     """
 
     problem: CoverageProblem
@@ -487,6 +613,8 @@ class Reduction:
     n_duplicate_rows: int
     n_dominated_rows: int
     n_empty_cols: int
+    n_dominated_cols: int = 0
+    n_rounds: int = 1
 
     def to_original(self, selected) -> np.ndarray:
         """Map reduced column indices (array of int) to sorted original column indices."""
@@ -500,4 +628,67 @@ class Reduction:
         """Before/after and per-reduction counts as a plain dict (for logs and JSON)."""
         return {k: getattr(self, k) for k in (
             "n_rows_before", "n_rows_after", "n_cols_before", "n_cols_after",
-            "n_zero_need_rows", "n_duplicate_rows", "n_dominated_rows", "n_empty_cols")}
+            "n_zero_need_rows", "n_duplicate_rows", "n_dominated_rows", "n_empty_cols",
+            "n_dominated_cols", "n_rounds")}
+
+
+@dataclass(frozen=True, eq=False)
+class Component:
+    """One independent part of a problem: its rows, its columns and its sub-problem.
+
+    Attributes
+    ----------
+    problem : CoverageProblem
+        ``problem.matrix[rows][:, cols]`` with those rows' needs and columns' costs.
+    rows, cols : ndarray of int
+        Indices of the component's rows and columns in the parent problem (sorted).
+    """
+
+    problem: CoverageProblem
+    rows: np.ndarray
+    cols: np.ndarray
+
+
+def components(problem: CoverageProblem) -> list[Component]:
+    """Connected components of the row-column graph, largest first (ties by first row).
+
+    Rows ``i`` and columns ``j`` are the nodes, ``A_ij = 1`` the edges. No row of one
+    component shares a column with another, so the multicover splits into independent
+    multicovers: a placement is feasible iff its part in every component is, its cost is
+    the sum of the parts' costs, the optimum is the sum of the components' optima and a
+    lower bound is the sum of the components' lower bounds. Columns that cover no row
+    form no component (an optimum never takes them).
+
+    >>> from lpopt.problem import CoverageProblem
+    >>> [c.cols.tolist() for c in components(CoverageProblem([[1, 1, 0, 0], [0, 0, 1, 0]]))]
+    [[0, 1], [2]]
+    """
+    from scipy.sparse.csgraph import connected_components
+
+    m, n = problem.n_rows, problem.n_cols
+    if m == 0:
+        return []
+    mat = problem.matrix
+    rows_of = np.repeat(np.arange(m, dtype=np.int64), np.diff(mat.indptr))
+    graph = sp.coo_matrix((np.ones(mat.nnz, dtype=np.int8), (rows_of, m + mat.indices)),
+                          shape=(m + n, m + n))
+    n_comp, label = connected_components(graph, directed=False)
+    row_label = label[:m]
+    col_label = label[m:]
+    col_used = np.bincount(mat.indices, minlength=n) > 0
+    r_order = np.argsort(row_label, kind="stable")
+    r_groups, r_start = np.unique(row_label[r_order], return_index=True)
+    used_cols = np.flatnonzero(col_used)
+    c_order = used_cols[np.argsort(col_label[used_cols], kind="stable")]
+    c_groups, c_start = np.unique(col_label[c_order], return_index=True)
+    r_split = np.split(r_order, r_start[1:])
+    c_split = dict(zip(c_groups.tolist(), np.split(c_order, c_start[1:])))
+    out = []
+    for g, rows in zip(r_groups.tolist(), r_split):
+        rows = np.sort(rows)
+        cols = np.sort(c_split.get(g, np.zeros(0, dtype=np.int64)))
+        sub = CoverageProblem(mat[rows][:, cols], problem.need[rows], problem.costs[cols],
+                              name=problem.name)
+        out.append(Component(sub, readonly(rows), readonly(cols)))
+    out.sort(key=lambda c: (-c.problem.nnz, int(c.rows[0])))
+    return out

@@ -135,7 +135,7 @@ def test_reduce_each_rule_on_a_hand_example():
 
 def test_reduce_keeps_uncoverable_rows_and_they_drop_nothing():
     p = CoverageProblem(np.array([[1, 0, 0], [1, 1, 1]]), need=[2, 1])
-    r = reduce_problem(p)
+    r = reduce_problem(p, columns=False)   # the row pass; tests/test_reduce.py: columns
     assert r.n_rows_after == 2 and r.problem.uncoverable_rows().tolist() == [0]
 
 
