@@ -1,6 +1,6 @@
 """OR-Library benchmark: every instance, both cost variants, every solver method.
 
-Writes ``results/orlib.csv`` (atomically, at the end) with the columns
+Writes ``results/orlib.csv`` (atomically, at the end; ``--out`` for another name) with the columns
 instance, costs, best_known, method, status, objective, lower_bound, gap_to_best_pct,
 runtime_s, seed, time_limit_s, n_rows, n_cols, and prints a summary per method (mean and
 max gap to the best known value, total time) plus the checks of issue 2 (criteria 3, 5, 6).
@@ -13,6 +13,13 @@ Usage::
 DIR holds the OR-Library set-covering files (``scp*.txt``, ``rail*.txt``) and optionally an
 ``optima.csv`` of best known values (format of ``tests/data/orlib/optima.csv``); they are not
 shipped (``tests/data/orlib`` has six of them, see its README) -- see :data:`SOURCE`.
+
+Besides lpopt's methods it runs Google OR-Tools' set-cover solver side by side
+(``ortools-greedy`` and ``ortools-gls``, its guided local search for the same time limit;
+the optional ``bench`` extra, ``pip install 'lpopt[bench]'``; without it those methods are
+skipped with a message). The exact methods, ``lp-round``, ``lagrangian`` and OR-Tools' GLS
+all get ``--time-limit`` per instance; the summary compares ``lagrangian`` with
+``ortools-gls`` set by set and says "tie" where both are at the best known value.
 
 Runtimes are wall-clock on whatever machine runs this; the compiled kernels (numba) and
 HiGHS are warmed up on a tiny problem first so that no compile time is measured.
@@ -35,6 +42,9 @@ from lpopt._io import atomic_open
 from lpopt.orlib import read_orlib
 from lpopt.problem import CoverageProblem, check_feasible
 from lpopt.solvers import METHODS, solve
+
+ORTOOLS_METHODS = ["ortools-greedy", "ortools-gls"]
+ALL_METHODS = list(METHODS) + ORTOOLS_METHODS
 
 HERE = Path(__file__).resolve()
 SOURCE = ("J. E. Beasley's OR-Library, http://people.brunel.ac.uk/~mastjjb/jeb/orlib/scpinfo.html"
@@ -94,29 +104,51 @@ def run(data: Path, instances: list[str] | None, methods: list[str], cost_kinds:
         missing = wanted - {f.stem for f in files}
         if missing:
             raise SystemExit(f"bench_orlib: no such instance in {data}: {sorted(missing)}")
+    sc = None
+    if any(m in ORTOOLS_METHODS for m in methods):
+        from bench_lagrangian import ortools_module  # same folder; imports this module
+        sc = ortools_module()
+        if sc is None:
+            print("bench_orlib: OR-Tools is not installed (pip install 'lpopt[bench]'); "
+                  "skipping its methods", file=sys.stderr)
+            methods = [m for m in methods if m not in ORTOOLS_METHODS]
     rows = []
     for kind in cost_kinds:
         for f in files:
             problem = read_orlib(f, unit_costs=(kind == "unit"))
             bk = best.get((f.stem, kind))
-            for method in methods:
-                tl = time_limit if (METHODS[method].exact or method == "lp-round") else None
+            results = []
+            for method in [m for m in methods if m in METHODS]:
+                tl = time_limit if (METHODS[method].exact or method in ("lp-round",
+                                                                        "lagrangian")) else None
                 r = solve(problem, method, time_limit=tl, seed=seed)
-                if r.selected is not None and not check_feasible(problem, r.selected).ok:
-                    raise AssertionError(f"{f.stem}/{kind}/{method}: infeasible placement")
-                gap = (None if (bk is None or r.objective is None)
-                       else 100.0 * (r.objective - bk) / bk)
+                results.append((method, r.selected, r.status.value, r.lower_bound,
+                                r.runtime_s, tl))
+            if sc is not None:
+                from bench_lagrangian import ortools_model, run_ortools
+                model = ortools_model(sc, problem)
+                for res in run_ortools(sc, model, problem, time_limit):
+                    if res["method"] in methods:
+                        results.append((res["method"], res["selected"], "FEASIBLE", None,
+                                        res["runtime_s"], time_limit))
+            for method, selected, status, lower, runtime, tl in results:
+                obj = None
+                if selected is not None:
+                    if not check_feasible(problem, selected).ok:
+                        raise AssertionError(f"{f.stem}/{kind}/{method}: infeasible placement")
+                    obj = float(problem.costs[selected].sum())
+                gap = None if (bk is None or obj is None) else 100.0 * (obj - bk) / bk
                 row = {
                     "instance": f.stem, "costs": kind, "best_known": bk, "method": method,
-                    "status": r.status.value, "objective": r.objective,
-                    "lower_bound": r.lower_bound, "gap_to_best_pct": gap,
-                    "runtime_s": r.runtime_s, "seed": seed, "time_limit_s": tl,
+                    "status": status, "objective": obj,
+                    "lower_bound": lower, "gap_to_best_pct": gap,
+                    "runtime_s": runtime, "seed": seed, "time_limit_s": tl,
                     "n_rows": problem.n_rows, "n_cols": problem.n_cols,
                 }
                 rows.append(row)
-                print(f"{f.stem:>9} {kind:4} {method:12} {r.status.value:13} "
-                      f"obj={_fmt(r.objective):>6} lb={_fmt(r.lower_bound):>8} "
-                      f"best={_fmt(bk):>5} t={r.runtime_s:8.3f}s", file=sys.stderr, flush=True)
+                print(f"{f.stem:>9} {kind:4} {method:14} {status:13} "
+                      f"obj={_fmt(obj):>6} lb={_fmt(lower):>8} "
+                      f"best={_fmt(bk):>5} t={runtime:8.3f}s", file=sys.stderr, flush=True)
     return rows
 
 
@@ -139,7 +171,7 @@ def summarise(rows: list[dict]) -> str:
     for kind in sorted({r["costs"] for r in rows}):
         lines.append(f"costs={kind}: n runs per method; gaps to best known over the runs "
                      f"that have one")
-        lines.append(f"  {'method':12} {'n':>3} {'mean_gap%':>9} {'max_gap%':>8} "
+        lines.append(f"  {'method':14} {'n':>3} {'mean_gap%':>9} {'max_gap%':>8} "
                      f"{'at_best':>7} {'optimal':>7} {'total_s':>8} {'max_s':>8}")
         for method in dict.fromkeys(r["method"] for r in rows):
             sel = [r for r in rows if r["costs"] == kind and r["method"] == method]
@@ -148,12 +180,38 @@ def summarise(rows: list[dict]) -> str:
             n_opt = sum(1 for r in sel if r["status"] == "OPTIMAL")
             total = sum(r["runtime_s"] for r in sel)
             mx = max((r["runtime_s"] for r in sel), default=math.nan)
-            lines.append(f"  {method:12} {len(sel):3d} "
+            lines.append(f"  {method:14} {len(sel):3d} "
                          f"{np.mean(gaps) if gaps else math.nan:9.2f} "
                          f"{max(gaps) if gaps else math.nan:8.2f} {at_best:7d} {n_opt:7d} "
                          f"{total:8.2f} {mx:8.3f}")
     lines += criteria(rows)
+    lines += versus(rows)
     return "\n".join(lines)
+
+
+def versus(rows: list[dict], a: str = "lagrangian", b: str = "ortools-gls") -> list[str]:
+    """Mean gap to best known of ``a`` and ``b`` per set and cost variant, at equal time."""
+    have = {r["method"] for r in rows}
+    if a not in have or b not in have:
+        return []
+    out = ["", f"{a} vs {b} at equal time: mean gap to best known per set (%)"]
+    for kind in sorted({r["costs"] for r in rows}):
+        for st in sorted({_set_of(r["instance"]) for r in rows}):
+            means = {}
+            for m in (a, b):
+                g = [r["gap_to_best_pct"] for r in rows if r["method"] == m
+                     and r["costs"] == kind and _set_of(r["instance"]) == st
+                     and r["gap_to_best_pct"] is not None]
+                means[m] = float(np.mean(g)) if g else math.nan
+            if math.isnan(means[a]) or math.isnan(means[b]):
+                continue
+            if abs(means[a] - means[b]) < 1e-9:
+                verdict = "tie at 0%" if abs(means[a]) < 1e-9 else "tie"
+            else:
+                verdict = "ahead" if means[a] < means[b] else "BEHIND"
+            out.append(f"  costs={kind:4} set {st:5} {a} {means[a]:6.2f}  {b} {means[b]:6.2f}  "
+                       f"{verdict}")
+    return out
 
 
 def criteria(rows: list[dict]) -> list[str]:
@@ -191,8 +249,9 @@ def criteria(rows: list[dict]) -> list[str]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--time-limit", type=float, default=60.0,
-                    help="seconds per solve for ilp, highs and lp-round (default 60)")
-    ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+                    help="seconds per solve for ilp, highs, lp-round, lagrangian and "
+                         "OR-Tools GLS (default 60)")
+    ap.add_argument("--methods", nargs="+", default=ALL_METHODS, choices=ALL_METHODS)
     ap.add_argument("--instances", nargs="+", default=None, help="instance names, e.g. scp41")
     ap.add_argument("--costs", nargs="+", default=["file", "unit"], choices=["file", "unit"])
     ap.add_argument("--seed", type=int, default=0)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
 
 from ._lazy import njit
 from .errors import InputError
@@ -663,8 +664,6 @@ def components(problem: CoverageProblem) -> list[Component]:
     >>> [c.cols.tolist() for c in components(CoverageProblem([[1, 1, 0, 0], [0, 0, 1, 0]]))]
     [[0, 1], [2]]
     """
-    from scipy.sparse.csgraph import connected_components
-
     m, n = problem.n_rows, problem.n_cols
     if m == 0:
         return []

@@ -18,6 +18,7 @@ class _MethodOption(click.Option):
     def get_help_record(self, ctx):
 
         listing = "; ".join(f"{name}: {m.description}" + (" (exact)" if m.exact else "")
+                            + (f" [solve() options: {', '.join(m.options)}]" if m.options else "")
                             for name, m in METHODS.items())
         self.help = f"Solver method, one of: {listing}."
         return super().get_help_record(ctx)

@@ -62,12 +62,14 @@ METHODS: MappingProxyType = MappingProxyType({
                  False),
     "greedy-prune": _m(greedy_prune, "greedy, then reverse delete of redundant picks", False),
     "ilp": _m(ilp, "exact ILP modelled in cvxpy, solved by HiGHS", True, ILP_OPTIONS),
-    "highs": _m(highs, "exact ILP built directly in highspy, warm-started from greedy", True,
-                HIGHS_OPTIONS),
-    "lp-round": _m(lp_round, "LP relaxation (HiGHS) + threshold/randomised rounding + prune",
-                   False, LPROUND_OPTIONS),
-    "lagrangian": _m(lagrangian, "Lagrangian relaxation + subgradient, CFT greedy, fixing, "
-                     "refinement and local search (anytime, certified bound)", False,
+    "highs": _m(highs, "exact ILP built directly in highspy, warm-started from greedy or from "
+                "the Lagrangian method (its bound reported beside HiGHS's); the MIP's LP by "
+                "IPM on large matrices", True, HIGHS_OPTIONS),
+    "lp-round": _m(lp_round, "LP relaxation (HiGHS simplex, IPM or PDLP) + "
+                   "threshold/randomised rounding + prune", False, LPROUND_OPTIONS),
+    "lagrangian": _m(lagrangian, "Lagrangian relaxation from the LP dual + subgradient, CFT "
+                     "greedy, fixing, refinement and local search (anytime, certified "
+                     "bound)", False,
                      LAGRANGIAN_OPTIONS),
 })
 

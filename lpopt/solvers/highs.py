@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import logging
 import math
-import os
-import sys
 import time
 from pathlib import Path
 
@@ -18,6 +15,7 @@ from ..errors import InputError
 from ..problem import CoverageProblem
 from .greedy import greedy_order
 from .lagrangian import lagrangian
+from .lp import build_highs_model, new_highs, quiet_stdout
 from .result import (
     Placement,
     Status,
@@ -46,103 +44,25 @@ HIGHS_OPTIONS = {
     "lagrangian_iterations": "warm_start='lagrangian' without a time limit: its subgradient "
                              "iteration budget, an integer >= 1 (default 2000)",
     "mip_rel_gap": "relative gap at which HiGHS stops (default 0: prove optimality)",
+    "lp_algorithm": "LP solver inside the MIP (HiGHS mip_lp_solver): 'auto' (default: "
+                    "'ipm' above 300k nonzeros, where dual simplex may not finish the root "
+                    "LP of the big reduced matrices, HiGHS's own choice below), 'simplex', "
+                    "'ipm' or 'choose'",
 }
 
-
-@contextlib.contextmanager
-def quiet_stdout(*, discard: bool = False):
-    """Send C-level stdout to stderr (or, with ``discard``, nowhere) for the duration.
-
-    HiGHS prints a banner on fd 1 and the CLI promises exactly one JSON object on stdout,
-    so nothing from the C library may reach it.
-    """
-    try:
-        fd = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):  # stdout replaced (pytest capture, etc.)
-        yield
-        return
-    with contextlib.suppress(Exception):
-        sys.stdout.flush()
-    try:
-        target = None if discard else sys.stderr.fileno()
-    except (AttributeError, OSError, ValueError):
-        target = None
-    saved = os.dup(fd)
-    devnull = os.open(os.devnull, os.O_WRONLY) if target is None else None
-    try:
-        os.dup2(target if target is not None else devnull, fd)
-        yield
-    finally:
-        os.dup2(saved, fd)
-        os.close(saved)
-        if devnull is not None:
-            os.close(devnull)
+#: ``lp_algorithm='auto'`` switches the MIP's LP solver to IPM above this many nonzeros.
+_IPM_NNZ = 300_000
 
 
-_BANNER_DONE = False
+def _mip_lp_solver(problem: CoverageProblem, choice: str) -> str:
+    if choice == "auto":
+        return "ipm" if problem.nnz > _IPM_NNZ else "choose"
+    return choice
 
 
-def new_highs():
-    """A silent ``highspy.Highs`` whose log lines go to :mod:`logging` at debug level."""
-    global _BANNER_DONE
-    if not _BANNER_DONE:
-        with quiet_stdout(discard=True):
-            h = highspy.Highs()
-        _BANNER_DONE = True
-    else:
-        h = highspy.Highs()
-    h.setOptionValue("output_flag", False)
-    if logger.isEnabledFor(logging.DEBUG):
-        h.setOptionValue("output_flag", True)
-        h.setOptionValue("log_to_console", False)
-        with contextlib.suppress(Exception):
-            h.cbLogging.subscribe(_log_highs_line)
-    return h
-
-
-def _log_highs_line(event) -> None:
-    """HiGHS logging callback: one debug line; never raises into the solver.
-
-    highspy >= 1.8 puts the text in ``event.message``; older releases had
-    ``event.data_out.log_msg``. An exception here would end the solve with an error.
-    """
-    try:
-        text = getattr(event, "message", None)
-        if text is None:
-            text = getattr(getattr(event, "data_out", None), "log_msg", "")
-        logger.debug("HiGHS: %s", str(text).rstrip())
-    except Exception:  # noqa: BLE001 - logging must never break a solve
-        pass
-
-
-def build_highs_model(problem: CoverageProblem, *, integer: bool = True):
-    """The model min c.a s.t. A a >= need, 0 <= a <= 1 (a integer) as a ``highspy.HighsLp``.
-
-    The constraint matrix is passed column-wise (CSC arrays), which is HiGHS's native
-    layout, so no per-entry Python work happens.
-    """
-
-    csc = problem.csc
-    lp = highspy.HighsLp()
-    lp.num_col_ = problem.n_cols
-    lp.num_row_ = problem.n_rows
-    lp.col_cost_ = np.asarray(problem.costs, dtype=np.float64)
-    lp.col_lower_ = np.zeros(problem.n_cols)
-    lp.col_upper_ = np.ones(problem.n_cols)
-    lp.row_lower_ = np.asarray(problem.need, dtype=np.float64)
-    lp.row_upper_ = np.full(problem.n_rows, highspy.kHighsInf)
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.num_col_ = problem.n_cols
-    lp.a_matrix_.num_row_ = problem.n_rows
-    lp.a_matrix_.start_ = csc.indptr.astype(np.int32)
-    lp.a_matrix_.index_ = csc.indices.astype(np.int32)
-    lp.a_matrix_.value_ = np.ones(csc.nnz)
-    if integer:
-        lp.integrality_ = [highspy.HighsVarType.kInteger] * problem.n_cols
-    return lp
-
-
-def _apply_common_options(h, problem: CoverageProblem, *, time_limit, seed, mip_rel_gap):
+def _apply_common_options(h, problem: CoverageProblem, *, time_limit, seed, mip_rel_gap,
+                          lp_algorithm="auto"):
+    h.setOptionValue("mip_lp_solver", _mip_lp_solver(problem, lp_algorithm))
     if time_limit is not None:
         h.setOptionValue("time_limit", float(time_limit))
     s = seed_to_int(seed)
@@ -188,11 +108,16 @@ def highs(problem: CoverageProblem, *, time_limit=None, seed=None, options=None)
     if isinstance(n_iter, bool) or not isinstance(n_iter, (int, np.integer)) or n_iter < 1:
         raise InputError(f"options['lagrangian_iterations']: must be an integer >= 1, "
                          f"got {n_iter!r}")
+    lp_algorithm = opts.get("lp_algorithm", "auto")
+    if lp_algorithm not in ("auto", "simplex", "ipm", "choose"):
+        raise InputError(f"options['lp_algorithm']: must be 'auto', 'simplex', 'ipm' or "
+                         f"'choose', got {lp_algorithm!r}")
     t0 = time.perf_counter()
     if warm_start == "lagrangian":
         return _highs_after_lagrangian(problem, time_limit=time_limit, seed=seed,
                                        mip_rel_gap=mip_rel_gap, write_model=write_model,
-                                       share=float(share), n_iter=int(n_iter), t0=t0)
+                                       share=float(share), n_iter=int(n_iter), t0=t0,
+                                       lp_algorithm=lp_algorithm)
     info: dict = {}
     warm = None
     if warm_start == "greedy":
@@ -202,7 +127,7 @@ def highs(problem: CoverageProblem, *, time_limit=None, seed=None, options=None)
             info["warm_start_objective"] = float(problem.costs[picks].sum())
     return _highs_with_retry(problem, time_limit=time_limit, seed=seed,
                              mip_rel_gap=mip_rel_gap, warm=warm, write_model=write_model,
-                             info=info, t0=t0)
+                             info=info, t0=t0, lp_algorithm=lp_algorithm)
 
 
 #: Subgradient iterations of the Lagrangian warm start when there is no time limit.
@@ -210,7 +135,7 @@ _LAGRANGIAN_ITERATIONS = 2000
 
 
 def _highs_after_lagrangian(problem, *, time_limit, seed, mip_rel_gap, write_model, share,
-                            n_iter, t0) -> Placement:
+                            n_iter, t0, lp_algorithm="auto") -> Placement:
     """``warm_start='lagrangian'``: the Lagrangian method, then HiGHS from its placement.
 
     The Lagrangian method runs for ``share * time_limit`` seconds (or ``n_iter``
@@ -218,7 +143,9 @@ def _highs_after_lagrangian(problem, *, time_limit, seed, mip_rel_gap, write_mod
     meets ``mip_rel_gap``) HiGHS does not run. Otherwise HiGHS starts from that placement
     with the time left, and the answer carries the larger of the two certified bounds.
     """
-    lag_opts = {"mip_rel_gap": mip_rel_gap}
+    # Inside the exact path the Lagrangian's main job is the bound: most of its share goes
+    # to the LP dual (IPM), the subgradient and the heuristics start from it.
+    lag_opts = {"mip_rel_gap": mip_rel_gap, "lp_share": 0.8}
     if time_limit is None:
         lag_opts.update(max_iterations=n_iter, max_stall_restarts=1)
         lag_time = None
@@ -252,7 +179,7 @@ def _highs_after_lagrangian(problem, *, time_limit, seed, mip_rel_gap, write_mod
                               info=info)
     res = _highs_with_retry(problem, time_limit=left, seed=seed, mip_rel_gap=mip_rel_gap,
                             warm=lag.selected, write_model=write_model, info=dict(info),
-                            t0=time.perf_counter())
+                            t0=time.perf_counter(), lp_algorithm=lp_algorithm)
     out_info = dict(res.info)
     out_info["highs_bound"] = res.lower_bound
     bounds = [b for b in (lag_bound, res.lower_bound) if b is not None]
@@ -279,9 +206,10 @@ def _highs_after_lagrangian(problem, *, time_limit, seed, mip_rel_gap, write_mod
 
 
 def _highs_with_retry(problem, *, time_limit, seed, mip_rel_gap, warm, write_model, info,
-                      t0) -> Placement:
+                      t0, lp_algorithm="auto") -> Placement:
     result, suspect = _run(problem, time_limit=time_limit, seed=seed, mip_rel_gap=mip_rel_gap,
-                           warm=warm, write_model=write_model, info=dict(info))
+                           warm=warm, write_model=write_model, info=dict(info),
+                           lp_algorithm=lp_algorithm)
     if suspect and warm is not None:
         # HiGHS 1.16 with presolve and a user solution can claim "optimal" for the start
         # point with an inconsistent objective and bound; a cold solve does not.
@@ -291,7 +219,7 @@ def _highs_with_retry(problem, *, time_limit, seed, mip_rel_gap, warm, write_mod
             info["warm_start_retry"] = True
             result, suspect = _run(problem, time_limit=left, seed=seed,
                                    mip_rel_gap=mip_rel_gap, warm=None, write_model=None,
-                                   info=info)
+                                   info=info, lp_algorithm=lp_algorithm)
     if suspect:
         return make_placement(problem, result.selected, Status.FEASIBLE,
                               lower_bound=result.lower_bound, info=result.info,
@@ -299,10 +227,13 @@ def _highs_with_retry(problem, *, time_limit, seed, mip_rel_gap, warm, write_mod
     return result
 
 
-def _run(problem, *, time_limit, seed, mip_rel_gap, warm, write_model, info):
+def _run(problem, *, time_limit, seed, mip_rel_gap, warm, write_model, info,
+         lp_algorithm="auto"):
 
     h = new_highs()
-    _apply_common_options(h, problem, time_limit=time_limit, seed=seed, mip_rel_gap=mip_rel_gap)
+    _apply_common_options(h, problem, time_limit=time_limit, seed=seed, mip_rel_gap=mip_rel_gap,
+                          lp_algorithm=lp_algorithm)
+    info["mip_lp_solver"] = _mip_lp_solver(problem, lp_algorithm)
     h.passModel(build_highs_model(problem))
     if write_model is not None:
         out = Path(write_model)

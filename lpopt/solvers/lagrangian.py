@@ -19,6 +19,7 @@ from .._lazy import njit
 from ..errors import InputError
 from ..problem import CoverageProblem
 from .greedy import greedy_kernel, heap_pop, heap_push, kernel_arrays, prune_kernel
+from .lp import lp_relaxation
 from .result import (
     Placement,
     Status,
@@ -59,7 +60,8 @@ LAGRANGIAN_OPTIONS = {
     "local_search": "drop redundant columns and try add-one/drop-some swaps on every "
                     "heuristic placement (default True)",
     "lp_init": "start the multipliers from the LP dual solved by HiGHS: 'auto' (default: "
-               "IPM without crossover when nnz <= 5e6), 'simplex', 'ipm', 'pdlp' or False "
+               "IPM without crossover when nnz <= 5e6 and no core is used), 'simplex', "
+               "'ipm', 'pdlp' or False "
                "(start from min c_j/|col j|); the dual's L(u) is offered as a bound",
     "lp_share": "with a time limit, the LP gets at most this share of it, in (0, 1) "
                 "(default 0.4)",
@@ -896,11 +898,11 @@ class _Search:
         if mode is False:
             return None
         if mode == "auto":
-            if self.p.nnz > _LP_AUTO_NNZ:
+            # Wide problems (a core is used: OR-Library's rail sets) are where CFT's
+            # subgradient works well and an LP costs most; the LP start is for the rest.
+            if self.p.nnz > _LP_AUTO_NNZ or self.use_core:
                 return None
             mode = "ipm"
-        from .lp import lp_relaxation
-
         limit = None
         if self.deadline is not None:
             limit = self.o["lp_share"] * (self.deadline - time.perf_counter())
@@ -914,7 +916,33 @@ class _Search:
         self.lp_bound = lp.bound
         self.offer_bound(lp.bound, lp.u)
         self.check()
+        if lp.x is not None:
+            self.lp_roundings(lp.x)
         return lp.u.copy()
+
+    def lp_roundings(self, x):
+        """Placements from the LP primal: thresholds and seeded randomised roundings.
+
+        Each rounding is completed by the greedy, pruned (costliest, then least LP value,
+        first) and improved by the local search, on the full problem; the answer is kept
+        only when cheaper than the incumbent. On the long corridor these are far better
+        starts than the Lagrangian greedy at the first multipliers.
+        """
+        rp, rcols, cp_, cr, need, costs = self.full
+        order = np.lexsort((-np.arange(self.n), x, -costs))
+        cand = np.argsort(-x, kind="stable")
+        masks = [x >= t for t in (1.0 - 1e-6, 0.9, 0.7, 0.5)]
+        masks += [self.rng.random(self.n) < x for _ in range(4)]
+        for k, mask in enumerate(masks):
+            sel = mask.astype(np.bool_)
+            _, n_open = greedy_kernel(rp, rcols, cp_, cr, need, costs, sel)
+            if n_open:
+                continue
+            prune_kernel(rp, rcols, cp_, cr, need, sel, order[sel[order]])
+            if self.o["local_search"]:
+                _local_search(rp, rcols, cp_, cr, need, costs, sel, cand, 3)
+            self.offer(np.flatnonzero(sel), "LP rounding")
+            self.check()
 
     # ---------------------------------------------------------------- core
     def build_core(self, u):
@@ -1329,8 +1357,9 @@ def lagrangian(problem: CoverageProblem, *, time_limit=None, seed=None,
     the LP relaxation's value.
 
     **Dual.** Subgradient optimisation (Held & Karp 1971) from the LP dual (``lp_init``:
-    HiGHS's IPM without crossover by default, its clipped row duals; ``L(u_LP)`` is
-    offered as a bound), else from ``u_i = min_{j in row i} c_j / |col j|``. On tie-heavy
+    HiGHS's IPM without crossover by default when no core is used, its clipped row duals;
+    ``L(u_LP)`` is offered as a bound, and the LP primal gives threshold and randomised
+    roundings completed by the greedy), else from ``u_i = min_{j in row i} c_j / |col j|``. On tie-heavy
     unit-cost instances (the corridor) the step-factor rule below halves lambda to ~1e-3
     within a few hundred steps while L(u) is still 25-30 % below the LP value (bound 7
     against LP 9 on the 70 m corridor after 3000 steps); the LP start removes that: ``u <- max(0, u + lambda (UB - L(u)) s / |s|^2)`` with the

@@ -9,17 +9,130 @@ interior-point answer without crossover still certifies.
 
 from __future__ import annotations
 
+import contextlib
+import logging
+import os
+import sys
 import time
 from dataclasses import dataclass
 
+import highspy
 import numpy as np
 
 from ..problem import CoverageProblem
 
-__all__ = ["LP_ALGORITHMS", "LpRelaxation", "lp_relaxation"]
+__all__ = ["LP_ALGORITHMS", "LpRelaxation", "lp_relaxation", "dual_bound", "build_highs_model",
+           "new_highs", "quiet_stdout"]
+
+logger = logging.getLogger("lpopt.solvers.highs")
 
 #: ``lp_algorithm`` values and HiGHS's ``solver`` option for each.
 LP_ALGORITHMS = {"simplex": "simplex", "ipm": "ipm", "pdlp": "pdlp", "hipo": "hipo"}
+
+
+@contextlib.contextmanager
+def quiet_stdout(*, discard: bool = False):
+    """Send C-level stdout to stderr (or, with ``discard``, nowhere) for the duration.
+
+    HiGHS prints a banner on fd 1 and the CLI promises exactly one JSON object on stdout,
+    so nothing from the C library may reach it.
+    """
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # stdout replaced (pytest capture, etc.)
+        yield
+        return
+    with contextlib.suppress(Exception):
+        sys.stdout.flush()
+    try:
+        target = None if discard else sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):
+        target = None
+    saved = os.dup(fd)
+    devnull = os.open(os.devnull, os.O_WRONLY) if target is None else None
+    try:
+        os.dup2(target if target is not None else devnull, fd)
+        yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+        if devnull is not None:
+            os.close(devnull)
+
+
+_BANNER_DONE = False
+
+
+def new_highs():
+    """A silent ``highspy.Highs`` whose log lines go to :mod:`logging` at debug level."""
+    global _BANNER_DONE
+    if not _BANNER_DONE:
+        with quiet_stdout(discard=True):
+            h = highspy.Highs()
+        _BANNER_DONE = True
+    else:
+        h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    if logger.isEnabledFor(logging.DEBUG):
+        h.setOptionValue("output_flag", True)
+        h.setOptionValue("log_to_console", False)
+        with contextlib.suppress(Exception):
+            h.cbLogging.subscribe(_log_highs_line)
+    return h
+
+
+def _log_highs_line(event) -> None:
+    """HiGHS logging callback: one debug line; never raises into the solver.
+
+    highspy >= 1.8 puts the text in ``event.message``; older releases had
+    ``event.data_out.log_msg``. An exception here would end the solve with an error.
+    """
+    try:
+        text = getattr(event, "message", None)
+        if text is None:
+            text = getattr(getattr(event, "data_out", None), "log_msg", "")
+        logger.debug("HiGHS: %s", str(text).rstrip())
+    except Exception:  # noqa: BLE001 - logging must never break a solve
+        pass
+
+
+def build_highs_model(problem: CoverageProblem, *, integer: bool = True):
+    """The model min c.a s.t. A a >= need, 0 <= a <= 1 (a integer) as a ``highspy.HighsLp``.
+
+    The constraint matrix is passed column-wise (CSC arrays), which is HiGHS's native
+    layout, so no per-entry Python work happens.
+    """
+
+    csc = problem.csc
+    lp = highspy.HighsLp()
+    lp.num_col_ = problem.n_cols
+    lp.num_row_ = problem.n_rows
+    lp.col_cost_ = np.asarray(problem.costs, dtype=np.float64)
+    lp.col_lower_ = np.zeros(problem.n_cols)
+    lp.col_upper_ = np.ones(problem.n_cols)
+    lp.row_lower_ = np.asarray(problem.need, dtype=np.float64)
+    lp.row_upper_ = np.full(problem.n_rows, highspy.kHighsInf)
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.num_col_ = problem.n_cols
+    lp.a_matrix_.num_row_ = problem.n_rows
+    lp.a_matrix_.start_ = csc.indptr.astype(np.int32)
+    lp.a_matrix_.index_ = csc.indices.astype(np.int32)
+    lp.a_matrix_.value_ = np.ones(csc.nnz)
+    if integer:
+        lp.integrality_ = [highspy.HighsVarType.kInteger] * problem.n_cols
+    return lp
+
+
+def dual_bound(problem: CoverageProblem, u: np.ndarray) -> float:
+    """``L(u) = need.u + sum_j min(0, c_j - sum_{i in j} u_i)`` for ``u >= 0`` (valid bound).
+
+    The same value as :func:`lpopt.solvers.lagrangian.lagrangian_bound`, by sparse algebra
+    (no compiled kernel), so this module needs nothing from the Lagrangian method.
+    """
+    u = np.asarray(u, dtype=np.float64)
+    col_u = problem.csc.T.astype(np.float64) @ u
+    rc = np.asarray(problem.costs, dtype=np.float64) - col_u
+    return float(problem.need.astype(np.float64) @ u + np.minimum(rc, 0.0).sum())
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,11 +177,6 @@ def lp_relaxation(problem: CoverageProblem, algorithm: str = "ipm", *,
     ``crossover`` (IPM only) turns HiGHS's crossover to a vertex on; off by default, since
     the bound comes from the duals and crossover can cost more than the IPM itself.
     """
-    import highspy
-
-    from .highs import build_highs_model, new_highs
-    from .lagrangian import lagrangian_bound
-
     h = new_highs()
     h.setOptionValue("solver", LP_ALGORITHMS[algorithm])
     if algorithm in ("ipm", "hipo"):
@@ -94,7 +202,7 @@ def lp_relaxation(problem: CoverageProblem, algorithm: str = "ipm", *,
     if sol.dual_valid and len(sol.row_dual) == problem.n_rows:
         u = np.clip(np.nan_to_num(np.asarray(sol.row_dual, dtype=np.float64), nan=0.0,
                                   posinf=0.0, neginf=0.0), 0.0, None)
-        bound = lagrangian_bound(problem, u)
+        bound = dual_bound(problem, u)
     value = float(info.objective_function_value) \
         if status == highspy.HighsModelStatus.kOptimal else None
     return LpRelaxation(status=status.name, value=value, x=x, u=u, bound=bound,
