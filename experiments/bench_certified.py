@@ -159,10 +159,11 @@ def main(argv=None) -> int:
         runs.append(("corridor", "no-rgbd", 1, "highs+lag", args.prove))
     rows = []
     if args.out.exists():
-        # keep the rows of instances this run does not redo (they take long to build)
+        # keep the rows of instances/sensors this run does not redo (slow to build)
         with open(args.out, newline="") as fh:
             for old in csv.DictReader(fh):
-                if old["instance"] not in args.instances:
+                if old["instance"] not in args.instances or \
+                        old["sensors"] not in args.sensors:
                     rows.append(_parse(old))
     loaded = {}
     for name, sensors, n, method, limit in runs:

@@ -10,7 +10,8 @@ iterations and wall-clock seconds. Nothing is written to disk.
 Usage::
 
     .venv/bin/python experiments/bench_lp_algorithms.py PATH [--unit-costs] [--cover N]
-        [--time-limit 60] [--algorithms simplex ipm pdlp] [--threads 1]
+        [--time-limit 60] [--algorithms simplex ipm ipm-nox pdlp hipo] [--threads 1]
+        [--csv results/lp_algorithms.csv]
 
 HiGHS is warmed up on a tiny problem first so that no start-up cost is measured.
 """
@@ -18,19 +19,26 @@ HiGHS is warmed up on a tiny problem first so that no start-up cost is measured.
 from __future__ import annotations
 
 import argparse
+import csv
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from lpopt._io import atomic_open
 from lpopt.orlib import read_orlib
 from lpopt.problem import CoverageProblem
 from lpopt.problem_io import load_problem
+from lpopt.provenance import write_meta
 from lpopt.reduce import reduce_problem
 from lpopt.solvers.highs import build_highs_model, new_highs
 from lpopt.solvers.lagrangian import lagrangian_bound
-from lpopt.solvers.lpround import LP_ALGORITHMS
+
+#: Benchmark variants: name -> (HiGHS ``solver``, crossover on?). ``ipm-nox`` is what the
+#: Lagrangian method's LP start uses (its duals certify through L(u) without a vertex).
+LP_ALGORITHMS = {"simplex": ("simplex", None), "ipm": ("ipm", True), "ipm-nox": ("ipm", False),
+                 "pdlp": ("pdlp", None), "hipo": ("hipo", False)}
 
 
 def _load(path: Path, unit_costs: bool, cover: int | None) -> CoverageProblem:
@@ -46,7 +54,10 @@ def solve_lp(problem: CoverageProblem, algorithm: str, *, time_limit: float | No
              threads: int | None) -> dict:
     """One LP solve with HiGHS's ``solver`` option set for ``algorithm``."""
     h = new_highs()
-    h.setOptionValue("solver", LP_ALGORITHMS[algorithm])
+    solver, crossover = LP_ALGORITHMS[algorithm]
+    h.setOptionValue("solver", solver)
+    if crossover is not None:
+        h.setOptionValue("run_crossover", "on" if crossover else "off")
     if time_limit is not None:
         h.setOptionValue("time_limit", float(time_limit))
     if threads is not None:
@@ -77,6 +88,7 @@ def main(argv=None) -> int:
     ap.add_argument("--cover", type=int, default=None, help="cover factor n (need min(n, |row|))")
     ap.add_argument("--time-limit", type=float, default=None, help="seconds per LP")
     ap.add_argument("--threads", type=int, default=None, help="HiGHS threads")
+    ap.add_argument("--csv", type=Path, default=None, help="also write the rows to this CSV")
     ap.add_argument("--algorithms", nargs="+", default=list(LP_ALGORITHMS),
                     choices=list(LP_ALGORITHMS))
     args = ap.parse_args(argv)
@@ -102,6 +114,17 @@ def main(argv=None) -> int:
         cert = "-" if r["certified_bound"] is None else f"{r['certified_bound']:.6f}"
         print(f"{r['algorithm']:<9} {r['status']:<12} {r['value']:>14.6f} {cert:>14} "
               f"{its:>22} {r['seconds']:>9.3f}")
+    if args.csv is not None:
+        with atomic_open(args.csv, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=["problem", "n_rows", "n_cols", "nnz",
+                                               *rows[0].keys()])
+            w.writeheader()
+            for r in rows:
+                w.writerow({"problem": args.path.name, "n_rows": p.n_rows, "n_cols": p.n_cols,
+                            "nnz": p.csc.nnz, **r})
+        write_meta(args.csv, problem=str(args.path), unit_costs=args.unit_costs,
+                   cover=args.cover, time_limit_s=args.time_limit, threads=args.threads,
+                   note="wall-clock on a shared 2-core machine")
     return 0
 
 

@@ -22,6 +22,7 @@ from lpopt.solvers.lagrangian import (
     _wls_init,
     lagrangian_bound,
 )
+from lpopt.solvers.lp import dual_bound
 
 FAST = {"max_iterations": 400, "heuristic_iterations": 10}
 
@@ -58,7 +59,9 @@ def small_instances(draw):
     cover = draw(st.integers(1, 3))
     p, _ = CoverageProblem(dense, None, costs).with_cover(cover)
     options = draw(st.sampled_from([None, FAST, {**FAST, "core": True, "core_per_row": 1},
-                                    {**FAST, "local_search": False}]))
+                                    {**FAST, "local_search": False},
+                                    {**FAST, "lp_init": False}, {**FAST, "lp_init": "pdlp"},
+                                    {**FAST, "lp_init": "simplex"}]))
     return p, options
 
 
@@ -323,3 +326,42 @@ def test_weighting_search_keeps_its_scores_and_finds_only_cheaper_feasible_place
             assert found < target and check_feasible(p, np.flatnonzero(out)).ok
             assert costs[out].sum() == pytest.approx(found)
             target = found
+
+
+# ---------------------------------------------------------------- LP-dual start
+
+def interval_problem(n_cols=40, width=6, cover=1):
+    """Unit-cost rows that are all windows of ``width`` consecutive columns (tie-heavy)."""
+    rows = [list(range(s, s + width)) for s in range(n_cols - width + 1)]
+    dense = np.zeros((len(rows), n_cols), dtype=int)
+    for i, r in enumerate(rows):
+        dense[i, r] = 1
+    return CoverageProblem(dense).with_cover(cover)[0]
+
+
+@pytest.mark.parametrize("cover", [1, 2, 3])
+def test_lp_start_gives_the_lp_bound_on_a_tie_heavy_instance(cover):
+    p = interval_problem(cover=cover)
+    lp = scipy.optimize.linprog(p.costs, A_ub=-p.matrix.astype(float), b_ub=-p.need,
+                                bounds=(0, 1), method="highs")
+    r = solve(p, "lagrangian", seed=0, options={"max_iterations": 50})
+    assert r.info["lp_init_bound"] == pytest.approx(lp.fun, abs=1e-5)
+    assert r.info["lp_init_bound"] <= lp.fun + 1e-7
+    assert r.lower_bound == np.ceil(lp.fun - 1e-6)
+    exact = solve(p, "highs", seed=0)
+    assert r.lower_bound <= exact.objective
+    assert check_feasible(p, r.selected).ok
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_lp_dual_bound_equals_the_kernel_value(seed):
+    p = random_problem(seed, cover=2, kind="real")
+    u = np.random.default_rng(seed).exponential(0.5, p.n_rows)
+    assert dual_bound(p, u) == pytest.approx(lagrangian_bound(p, u), rel=1e-12, abs=1e-9)
+
+
+def test_lp_init_option_is_checked():
+    with pytest.raises(InputError, match="lp_init"):
+        solve(random_problem(0), "lagrangian", options={"lp_init": "barrier"})
+    with pytest.raises(InputError, match="lp_share"):
+        solve(random_problem(0), "lagrangian", options={"lp_share": 1.5})

@@ -14,6 +14,8 @@ import scipy.sparse as sp
 
 from lpopt.problem import CoverageProblem, check_feasible
 from lpopt.reduce import components, reduce_problem
+from lpopt.solvers import Status
+from lpopt.solvers.components import solve_components
 
 
 def brute_optimum(p: CoverageProblem):
@@ -169,3 +171,20 @@ def test_components_of_a_connected_problem_is_itself():
 
 def test_components_of_an_empty_problem():
     assert components(CoverageProblem(sp.csr_matrix((0, 3)))) == []
+
+
+@pytest.mark.parametrize("method", ["highs", "lagrangian", "greedy"])
+@pytest.mark.parametrize("seed", range(6))
+def test_solve_components_recombines_placement_and_bound(seed, method):
+    rng = np.random.default_rng(50 + seed)
+    blocks = [(int(rng.integers(2, 6)), int(rng.integers(2, 6))) for _ in range(3)]
+    p = block_problem(rng, blocks, 2, bool(seed % 2))
+    best = brute_optimum(p)
+    r = solve_components(p, method, seed=0)
+    assert check_feasible(p, r.selected).ok
+    assert r.objective >= best - 1e-9
+    assert r.info["components"] == len(components(p))
+    if r.lower_bound is not None:
+        assert r.lower_bound <= best + 1e-9
+    if method == "highs":
+        assert r.status is Status.OPTIMAL and r.objective == best and r.lower_bound == best
