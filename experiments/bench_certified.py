@@ -75,7 +75,7 @@ def solve_one(problem, method: str, n: int, time_limit: float, seed: int) -> dic
     base, options = METHODS[method]
     t0 = time.perf_counter()
     prob_n = problem.with_cover(n)[0]
-    red = reduce_problem(prob_n)
+    red = reduce_problem(prob_n, columns=True)
     reduce_s = time.perf_counter() - t0
     left = max(1.0, time_limit - reduce_s)
     r = solve(red.problem, base, time_limit=left, seed=seed, options=dict(options))

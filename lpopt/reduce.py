@@ -472,7 +472,7 @@ def _rows_round(mat, need, row_ids):
     return reps[~drop], rneed[~drop], int(n_zero), int(n_dup), int(drop.sum())
 
 
-def reduce_problem(problem: CoverageProblem, *, columns: bool = True,
+def reduce_problem(problem: CoverageProblem, *, columns: bool = False,
                    max_rounds: int = 10) -> Reduction:
     """Apply the exact reductions to ``problem`` (docs/model.md, "Reductions"); report before/after counts.
 
@@ -480,12 +480,16 @@ def reduce_problem(problem: CoverageProblem, *, columns: bool = True,
     keeping the largest need; a row that is a strict superset of another row whose need
     is the same or larger is dropped (covering the smaller row ``b`` times covers the
     larger one ``b`` times); columns that then cover no row are dropped. With
-    ``columns`` (default) a column pass follows: column ``j`` is dropped when at least
+    ``columns=True`` a column pass follows: column ``j`` is dropped when at least
     ``max_{i in j} need_i`` other columns each cover every row of ``j`` at no higher cost
     (multicover column dominance), and the row and column passes alternate until neither
-    removes anything (at most ``max_rounds`` rounds). Rows that cannot be covered (need >
-    size) are kept, never used to drop another row, and their columns are never dropped,
-    so the INFEASIBLE message still names them.
+    removes anything (at most ``max_rounds`` rounds). The column pass is off by default:
+    it is exact, but the heuristics then run on a different (smaller) problem, and on the
+    seed's 70 m corridor it leaves 20 rows x 19 columns on which even the seed's greedy
+    is optimal, so the tables' greedy columns would stop being the seed's greedy on the
+    seed's problem. The exact path at scale (``experiments/bench_certified.py``) turns it
+    on. Rows that cannot be covered (need > size) are kept, never used to drop another
+    row, and their columns are never dropped, so the INFEASIBLE message still names them.
 
     Every feasible placement of the reduced problem, mapped back with
     :meth:`Reduction.to_original`, is feasible for ``problem`` with the same cost, and

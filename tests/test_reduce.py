@@ -43,7 +43,7 @@ def nested_problem(rng, n_rows, n_cols, max_need, weighted):
 def test_subset_column_is_not_removable_with_need_two():
     # Row {0, 1} needs 2: column 0 is inside column 1 at the same cost, yet both are needed.
     p = CoverageProblem([[1, 1, 0], [0, 1, 1]], need=[2, 1])
-    r = reduce_problem(p)
+    r = reduce_problem(p, columns=True)
     assert brute_optimum(r.problem) == brute_optimum(p) == 2.0
     assert 0 in r.column_map.tolist() and 1 in r.column_map.tolist()
 
@@ -51,30 +51,31 @@ def test_subset_column_is_not_removable_with_need_two():
 def test_need_many_dominators_remove_a_column():
     # Column 0 = {row 0}; columns 1 and 2 contain it and cost no more; row 0 needs 2.
     p = CoverageProblem([[1, 1, 1], [0, 1, 0], [0, 0, 1]], need=[2, 1, 1], costs=[1, 1, 1])
-    r = reduce_problem(p)
+    r = reduce_problem(p, columns=True)
     assert r.n_dominated_cols == 1 and r.column_map.tolist() == [1, 2]
     assert brute_optimum(r.problem) == brute_optimum(p)
 
 
 def test_a_cheaper_subset_column_stays():
     p = CoverageProblem([[1, 1], [0, 1]], need=[1, 1], costs=[1, 5])
-    r = reduce_problem(p)
+    r = reduce_problem(p, columns=True)
     assert r.column_map.tolist() == [1]   # column 0 covers nothing once row 0 is dominated
     p2 = CoverageProblem([[1, 1], [1, 1]], need=[1, 1], costs=[1, 5])
-    assert reduce_problem(p2).column_map.tolist() == [0]  # the costlier identical one goes
+    # the costlier of two identical columns goes
+    assert reduce_problem(p2, columns=True).column_map.tolist() == [0]
 
 
 def test_identical_columns_keep_enough_copies():
     # Three identical columns, every row needs 2: exactly one may go.
     p = CoverageProblem(np.ones((3, 3), dtype=int), need=[2, 2, 2])
-    r = reduce_problem(p)
+    r = reduce_problem(p, columns=True)
     assert r.problem.n_cols == 2 and brute_optimum(r.problem) == 2.0
 
 
 def test_columns_of_an_uncoverable_row_are_kept():
     # Row 0 needs 3 of its 2 columns; column 2 (row 1 only) is dominated and may go.
     p = CoverageProblem([[1, 1, 0], [1, 1, 1]], need=[3, 1])
-    r = reduce_problem(p)
+    r = reduce_problem(p, columns=True)
     assert r.problem.uncoverable_rows().size == 1
     assert {0, 1} <= set(r.column_map.tolist())
     assert r.row_map[r.problem.uncoverable_rows()].tolist() == [0]
@@ -87,7 +88,7 @@ def test_reduction_keeps_the_optimum_and_maps_back(seed, max_need, weighted):
     rng = np.random.default_rng(1000 * max_need + seed + (500 if weighted else 0))
     p = nested_problem(rng, int(rng.integers(2, 12)), int(rng.integers(2, 10)), max_need,
                        weighted)
-    r = reduce_problem(p)
+    r = reduce_problem(p, columns=True)
     assert brute_optimum(r.problem) == brute_optimum(p)
     assert r.problem.n_cols + r.n_empty_cols + r.n_dominated_cols == p.n_cols
     # every placement of the reduced problem maps to one of the original at the same cost
@@ -104,7 +105,7 @@ def test_column_pass_never_loses_to_the_row_pass_alone(seed):
     rng = np.random.default_rng(77 + seed)
     p = nested_problem(rng, 40, 30, 3, True)
     rows_only = reduce_problem(p, columns=False)
-    full = reduce_problem(p)
+    full = reduce_problem(p, columns=True)
     assert full.problem.n_cols <= rows_only.problem.n_cols
     assert full.problem.n_rows <= rows_only.problem.n_rows
 
