@@ -16,15 +16,19 @@ import sys
 import time
 from dataclasses import dataclass
 
-import highspy
 import numpy as np
 
+from .. import _lazy
 from ..problem import CoverageProblem
 
 __all__ = ["LP_ALGORITHMS", "LpRelaxation", "lp_relaxation", "dual_bound", "build_highs_model",
            "new_highs", "quiet_stdout"]
 
 logger = logging.getLogger("lpopt.solvers.highs")
+
+#: imported on first use (about 0.1 s): greedy and the Lagrangian method without an LP
+#: start do not need it
+highspy = _lazy.module("highspy")
 
 #: ``lp_algorithm`` values and HiGHS's ``solver`` option for each.
 LP_ALGORITHMS = {"simplex": "simplex", "ipm": "ipm", "pdlp": "pdlp", "hipo": "hipo"}
