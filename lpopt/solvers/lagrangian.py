@@ -19,6 +19,7 @@ from .._lazy import njit
 from ..errors import InputError
 from ..problem import CoverageProblem
 from .greedy import greedy_kernel, heap_pop, heap_push, kernel_arrays, prune_kernel
+from .lp import lp_relaxation
 from .result import (
     Placement,
     Status,
@@ -58,7 +59,16 @@ LAGRANGIAN_OPTIONS = {
                        "turns it off)",
     "local_search": "drop redundant columns and try add-one/drop-some swaps on every "
                     "heuristic placement (default True)",
+    "lp_init": "start the multipliers from the LP dual solved by HiGHS: 'auto' (default: "
+               "IPM without crossover when nnz <= 5e6 and no core is used), 'simplex', "
+               "'ipm', 'pdlp' or False "
+               "(start from min c_j/|col j|); the dual's L(u) is offered as a bound",
+    "lp_share": "with a time limit, the LP gets at most this share of it, in (0, 1) "
+                "(default 0.4)",
 }
+
+#: ``lp_init='auto'`` solves the LP only up to this many nonzeros.
+_LP_AUTO_NNZ = 5_000_000
 
 _PERIOD = 20        # step-factor adaptation period p (CFT)
 _SCAN_MAX_COLS = 8000  # the greedy scans instead of using a heap up to this many columns
@@ -754,6 +764,14 @@ def _parse_options(options, time_limit, unit_costs):
     if core not in ("auto", True, False):
         raise InputError(f"options['core']: must be 'auto', True or False, got {core!r}")
     out["core"] = core
+    lp_init = opts.get("lp_init", "auto")
+    if lp_init is True:
+        lp_init = "auto"
+    if lp_init not in ("auto", "simplex", "ipm", "pdlp", False):
+        raise InputError(f"options['lp_init']: must be 'auto', 'simplex', 'ipm', 'pdlp' or "
+                         f"False, got {lp_init!r}")
+    out["lp_init"] = lp_init
+    out["lp_share"] = _float_option(opts, "lp_share", 0.4, 0.0, 1.0, True, True)
     ls = opts.get("local_search", True)
     if not isinstance(ls, (bool, np.bool_)):
         raise InputError(f"options['local_search']: must be True or False, got {ls!r}")
@@ -800,6 +818,9 @@ class _Search:
         self.wls_core = None
         self.wls_steps = 0
         self.core_cols = None
+        self.lp_s = 0.0
+        self.lp_status = ""
+        self.lp_bound = None
 
     # ---------------------------------------------------------------- budget, proof
     def _stop_value(self):
@@ -864,6 +885,64 @@ class _Search:
         if value > self.lb:
             self.lb = value
             self.lb_u = u.copy()
+
+    def lp_multipliers(self):
+        """Row duals of the LP relaxation (HiGHS), offered as a bound; None when skipped.
+
+        On degenerate, tie-heavy instances (unit costs, nested rows) the subgradient's step
+        factor collapses long before ``L(u)`` reaches the LP value; the LP dual starts it
+        at the LP value (``L(u_LP)`` is the LP optimum up to HiGHS's tolerances, and a
+        valid bound whatever they are).
+        """
+        mode = self.o["lp_init"]
+        if mode is False:
+            return None
+        if mode == "auto":
+            # Wide problems (a core is used: OR-Library's rail sets) are where CFT's
+            # subgradient works well and an LP costs most; the LP start is for the rest.
+            if self.p.nnz > _LP_AUTO_NNZ or self.use_core:
+                return None
+            mode = "ipm"
+        limit = None
+        if self.deadline is not None:
+            limit = self.o["lp_share"] * (self.deadline - time.perf_counter())
+            if limit <= 0.05:
+                return None
+        lp = lp_relaxation(self.p, mode, time_limit=limit)
+        self.lp_s = lp.seconds
+        self.lp_status = lp.status
+        if lp.u is None:
+            return None
+        self.lp_bound = lp.bound
+        self.offer_bound(lp.bound, lp.u)
+        self.check()
+        if lp.x is not None:
+            self.lp_roundings(lp.x)
+        return lp.u.copy()
+
+    def lp_roundings(self, x):
+        """Placements from the LP primal: thresholds and seeded randomised roundings.
+
+        Each rounding is completed by the greedy, pruned (costliest, then least LP value,
+        first) and improved by the local search, on the full problem; the answer is kept
+        only when cheaper than the incumbent. On the long corridor these are far better
+        starts than the Lagrangian greedy at the first multipliers.
+        """
+        rp, rcols, cp_, cr, need, costs = self.full
+        order = np.lexsort((-np.arange(self.n), x, -costs))
+        cand = np.argsort(-x, kind="stable")
+        masks = [x >= t for t in (1.0 - 1e-6, 0.9, 0.7, 0.5)]
+        masks += [self.rng.random(self.n) < x for _ in range(4)]
+        for k, mask in enumerate(masks):
+            sel = mask.astype(np.bool_)
+            _, n_open = greedy_kernel(rp, rcols, cp_, cr, need, costs, sel)
+            if n_open:
+                continue
+            prune_kernel(rp, rcols, cp_, cr, need, sel, order[sel[order]])
+            if self.o["local_search"]:
+                _local_search(rp, rcols, cp_, cr, need, costs, sel, cand, 3)
+            self.offer(np.flatnonzero(sel), "LP rounding")
+            self.check()
 
     # ---------------------------------------------------------------- core
     def build_core(self, u):
@@ -1158,6 +1237,9 @@ class _Search:
             u[i] = ratio[rcols[rp[i]:rp[i + 1]]].min()
         self.lb_u = u.copy()
         self.offer_bound(self._full_value(u) if not self.use_core else -np.inf, u)
+        u_lp = self.lp_multipliers()
+        if u_lp is not None:
+            u = u_lp
         self.build_core(u)
         self.check()
         # 3. CFT: three-phase on the whole problem, then refinement and restarts
@@ -1254,7 +1336,8 @@ def lagrangian(problem: CoverageProblem, *, time_limit=None, seed=None,
         ``info``: ``iterations`` (subgradient steps), ``best_bound`` (raw L), ``time_to_best_s``,
         ``core_size``, ``n_pricings``, ``greedy_runs``, ``refinements``, ``restarts``,
         ``weighting_steps``, ``best_source`` (the heuristic that found the answer),
-        ``stopped_by`` (``proof``, ``time``, ``iterations``, ``stall``).
+        ``stopped_by`` (``proof``, ``time``, ``iterations``, ``stall``), ``lp_init_s``,
+        ``lp_init_status``, ``lp_init_bound`` (the LP start: seconds, HiGHS status, L(u)).
 
     Raises
     ------
@@ -1273,8 +1356,13 @@ def lagrangian(problem: CoverageProblem, *, time_limit=None, seed=None,
     bounds of the core or of fixed sub-problems steer the search only. ``max_u L(u)`` is
     the LP relaxation's value.
 
-    **Dual.** Subgradient optimisation (Held & Karp 1971) from ``u_i = min_{j in row i}
-    c_j / |col j|``: ``u <- max(0, u + lambda (UB - L(u)) s / |s|^2)`` with the
+    **Dual.** Subgradient optimisation (Held & Karp 1971) from the LP dual (``lp_init``:
+    HiGHS's IPM without crossover by default when no core is used, its clipped row duals;
+    ``L(u_LP)`` is offered as a bound, and the LP primal gives threshold and randomised
+    roundings completed by the greedy), else from ``u_i = min_{j in row i} c_j / |col j|``. On tie-heavy
+    unit-cost instances (the corridor) the step-factor rule below halves lambda to ~1e-3
+    within a few hundred steps while L(u) is still 25-30 % below the LP value (bound 7
+    against LP 9 on the 70 m corridor after 3000 steps); the LP start removes that: ``u <- max(0, u + lambda (UB - L(u)) s / |s|^2)`` with the
     subgradient ``s_i = b_i - sum_{j: rc_j < 0} a_ij`` projected on ``u >= 0``; lambda
     starts at ``step_factor`` and every 20 steps is halved when the last 20 bounds spread
     by more than 1 %, multiplied by 1.5 when by less than 0.1 % (CFT). A phase ends when
@@ -1354,6 +1442,9 @@ def lagrangian(problem: CoverageProblem, *, time_limit=None, seed=None,
         "weighting_steps": int(search.wls_steps),
         "best_source": search.best_source,
         "stopped_by": search.stopped_by,
+        "lp_init_s": float(search.lp_s),
+        "lp_init_status": search.lp_status,
+        "lp_init_bound": search.lp_bound,
     }
     if search.best is None:
         return make_placement(problem, None, Status.ERROR, lower_bound=search.lower_bound(),
