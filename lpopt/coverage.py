@@ -542,7 +542,8 @@ CHUNK_STEPS = 40_000
 #: Bytes per step of a chunk in its worker: states, F, Q and P_reset (5 x 5 each),
 #: measurement rows, the visible sets, the kernel's batch of active starts, the chunk's raw
 #: clauses (about 40 candidates per clause per start on the generated offices) and their
-#: merge (measured: experiments/bench_memory.py).
+#: merge. Measured with experiments/bench_memory.py on the 7,826-candidate office: a worker
+#: grows by about 46 MB over its 190 MB of imports for a 40,000-step chunk (1.2 kB a step).
 _CLAUSE_BYTES_PER_STEP = 2048
 
 
