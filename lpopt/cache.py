@@ -95,6 +95,10 @@ def solve_path(problem, method: str, *, seed, time_limit, options, cache_dir=Non
     m = problem.matrix
     for arr in (m.indptr, m.indices, problem.need, problem.costs):
         h.update(np.ascontiguousarray(arr).tobytes())
+    mult = getattr(problem, "multiplicity", None)
+    if mult is not None and np.any(mult != 1):  # only the seed's greedy reads it
+        h.update(b"multiplicity")
+        h.update(np.ascontiguousarray(mult).tobytes())
     h.update(json.dumps({"shape": list(m.shape), "method": method, "seed": seed,
                          "time_limit": time_limit, "options": options,
                          "solver": solver_version()}, sort_keys=True, default=str).encode())

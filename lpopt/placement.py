@@ -26,11 +26,12 @@ from .checks import check_cover_n
 from .coverage import CoverageResult, build_coverage
 from .errors import InputError
 from .missed import CoverFactorResult, find_cover_factor, landmarks_met
+from .problem import CoverageProblem
 from .provenance import meta_dict, meta_path
 from .reduce import Reduction, reduce_problem
 from .scenario import Environment, Scenario, build_environment
 from .sensors.visibility import visibility_along
-from .solvers import Placement, solve
+from .solvers import METHODS, Placement, solve
 
 __all__ = ["PlaceOutcome", "PreparedCover", "prepare_cover", "CoverFactorSearch",
            "coverage_for", "place_on_coverage", "placement_summary", "landmarks_met_along",
@@ -122,18 +123,31 @@ class PlaceOutcome:
 
 @dataclass(frozen=True)
 class PreparedCover:
-    """The reduced problem of one cover factor, shared by every method solved on it."""
+    """The problem of one cover factor, shared by every method solved on it.
+
+    ``reduction`` holds the reduced problem most methods solve; ``problem`` the merged but
+    unreduced one, rows weighted by their clause multiplicity, for the methods registered
+    ``unreduced`` (the seed's greedy).
+    """
 
     reduction: Reduction
     cover_n: int
     n_capped: int
+    problem: CoverageProblem | None = None
+
+
+def raw_problem(cov: CoverageResult) -> CoverageProblem:
+    """The merged clause matrix of ``cov`` with each row's multiplicity attached."""
+    if cov.problem.multiplicity is not None:
+        return cov.problem
+    return dataclasses.replace(cov.problem, multiplicity=cov.clause_multiplicity)
 
 
 def prepare_cover(cov: CoverageResult, cover_n: int, *, strict: bool = False) -> PreparedCover:
     """Cover factor n (need = min(n, |S|), or n with ``strict``) and the exact reductions."""
     cover_n = check_cover_n(cover_n)
-    prob_n, n_capped = cov.problem.with_cover(cover_n, strict=strict)
-    return PreparedCover(reduce_problem(prob_n), cover_n, int(n_capped))
+    prob_n, n_capped = raw_problem(cov).with_cover(cover_n, strict=strict)
+    return PreparedCover(reduce_problem(prob_n), cover_n, int(n_capped), prob_n)
 
 
 def place_on_coverage(cov: CoverageResult, *, cover_n: int | None = None, method: str = "highs",
@@ -165,19 +179,26 @@ def place_on_coverage(cov: CoverageResult, *, cover_n: int | None = None, method
         raise InputError(f"cover_n = {cover_n} but the prepared problem is for cover factor "
                          f"{prepared.cover_n}")
     red = prepared.reduction
+    unreduced = method in METHODS and METHODS[method].unreduced
+    if unreduced and prepared.problem is None:
+        raise InputError(f"method {method!r} needs the unreduced problem: prepare it with "
+                         f"prepare_cover")
+    target = prepared.problem if unreduced else red.problem
     pl = None
     if use_cache:
-        path = cache.solve_path(red.problem, method, seed=seed, time_limit=time_limit,
+        path = cache.solve_path(target, method, seed=seed, time_limit=time_limit,
                                 options=options, cache_dir=cache_dir)
-        pl = cache.load_placement(path, red.problem) if path.exists() else None
+        pl = cache.load_placement(path, target) if path.exists() else None
     if pl is None:
-        pl = solve(red.problem, method, time_limit=time_limit, seed=seed, options=options)
+        pl = solve(target, method, time_limit=time_limit, seed=seed, options=options)
         if use_cache:
             cache.store_placement(path, pl)
-    if pl.selected is not None:
+    if pl.selected is not None and not unreduced:
         pl = dataclasses.replace(pl, selected=red.to_original(pl.selected))
+    elif pl.selected is not None:
+        pl = dataclasses.replace(pl, selected=np.sort(np.asarray(pl.selected, dtype=np.int64)))
     return PlaceOutcome(pl, prepared.cover_n, prepared.n_capped, red.counts(),
-                        red.problem.n_rows, red.problem.n_cols)
+                        target.n_rows, target.n_cols)
 
 
 def placement_summary(placement, n_rows: int, n_cols: int) -> dict:

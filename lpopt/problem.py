@@ -107,6 +107,11 @@ class CoverageProblem:
         Cost of each column, ``> 0`` and finite. Default 1 (count the landmarks).
     name : str, keyword-only
         Label used in messages and results.
+    multiplicity : array_like of int, shape (n_rows,), keyword-only, optional
+        How many identical raw rows each row stands for (``>= 1``; default 1 each). Only
+        the seed's greedy (``seed-greedy``) reads it: it scores a column by the raw rows it
+        covers, identical clauses counted each time. Every other method, the feasibility
+        check and the optimum are the same whatever it holds.
 
     Raises
     ------
@@ -130,6 +135,7 @@ class CoverageProblem:
     need: np.ndarray | None = None
     costs: np.ndarray | None = None
     name: str = field(default="", kw_only=True)
+    multiplicity: np.ndarray | None = field(default=None, kw_only=True)
 
     def __post_init__(self) -> None:
         mat = _as_csr_01(self.matrix, "matrix")
@@ -149,6 +155,12 @@ class CoverageProblem:
         object.__setattr__(self, "matrix", mat)
         object.__setattr__(self, "need", readonly(need))
         object.__setattr__(self, "costs", readonly(costs))
+        if self.multiplicity is not None:
+            mult = _as_vector(self.multiplicity, n_rows, "multiplicity", integer=True)
+            if mult.size and mult.min() < 1:
+                first = int(np.argmin(mult))
+                raise InputError(f"multiplicity: must be >= 1, got {mult[first]} for row {first}")
+            object.__setattr__(self, "multiplicity", readonly(mult))
 
     def __repr__(self) -> str:
         label = f"{self.name!r}, " if self.name else ""
@@ -225,11 +237,20 @@ class CoverageProblem:
         need = np.full(self.n_rows, int(n), dtype=np.int64)
         if not strict:
             need[short] = sizes[short]
-        return CoverageProblem(self.matrix, need, self.costs, name=self.name), int(short.sum())
+        return (CoverageProblem(self.matrix, need, self.costs, name=self.name,
+                                multiplicity=self.multiplicity), int(short.sum()))
 
     def unit_costs(self) -> CoverageProblem:
         """The same problem with every column cost set to 1."""
-        return CoverageProblem(self.matrix, self.need, None, name=self.name)
+        return CoverageProblem(self.matrix, self.need, None, name=self.name,
+                               multiplicity=self.multiplicity)
+
+    @property
+    def row_multiplicity(self) -> np.ndarray:
+        """:attr:`multiplicity`, or ones when it is not set; int64 array, shape (n_rows,)."""
+        if self.multiplicity is None:
+            return readonly(np.ones(self.n_rows, dtype=np.int64))
+        return self.multiplicity
 
 @dataclass(frozen=True)
 class FeasibilityReport:

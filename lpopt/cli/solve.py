@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from pathlib import Path
 
@@ -41,7 +42,12 @@ def load_any_problem(path: str | Path):
     or the name of an OR-Library instance shipped with lpopt (``scp41``)."""
     path = resolve_problem_path(path)
     if path.suffix.lower() == ".npz":
-        return load_problem(path).problem
+        loaded = load_problem(path)
+        mult = loaded.extras.get("clause_multiplicity")
+        if mult is not None and loaded.problem.multiplicity is None:
+            # a coverage file: the seed's greedy counts each merged clause this often
+            return dataclasses.replace(loaded.problem, multiplicity=mult)
+        return loaded.problem
     name = path.name.lower()
     if name.startswith(("scp", "rail")):
         if not path.exists() and path.parent == Path("."):

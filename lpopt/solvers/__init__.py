@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import InputError, SolverUnavailableError
 from ..problem import CoverageProblem
-from .greedy import greedy, greedy_order, greedy_prune
+from .greedy import SEED_GREEDY_OPTIONS, greedy, greedy_order, greedy_prune, seed_greedy
 from .highs import HIGHS_OPTIONS, highs
 from .ilp import ILP_OPTIONS, ilp
 from .lagrangian import LAGRANGIAN_OPTIONS, lagrangian
@@ -47,19 +47,25 @@ class Method:
     description: str
     exact: bool
     options: MappingProxyType
+    #: Run on the merged clause matrix as it is: :func:`lpopt.placement.place_on_coverage`
+    #: skips the exact reductions, whose row drops would change the method's answer.
+    unreduced: bool = False
 
     def __call__(self, problem, **kwargs) -> Placement:
         return self.func(problem, **kwargs)
 
 
-def _m(func, description, exact, options=None):
-    return Method(func, description, exact, MappingProxyType(dict(options or {})))
+def _m(func, description, exact, options=None, unreduced=False):
+    return Method(func, description, exact, MappingProxyType(dict(options or {})), unreduced)
 
 
 #: Registry of solver methods by name (read-only).
 METHODS: MappingProxyType = MappingProxyType({
-    "greedy": _m(greedy, "seed Sec. III-B greedy multicover (most unsatisfied rows per cost)",
-                 False),
+    "greedy": _m(greedy, "greedy multicover on the reduced problem (most unsatisfied rows "
+                 "per cost)", False),
+    "seed-greedy": _m(seed_greedy, "the seed's Sec. III-B greedy: on the raw clause matrix, "
+                      "identical clauses counted each time (row multiplicities), unreduced",
+                      False, SEED_GREEDY_OPTIONS, unreduced=True),
     "greedy-prune": _m(greedy_prune, "greedy, then reverse delete of redundant picks", False),
     "ilp": _m(ilp, "exact ILP modelled in cvxpy, solved by HiGHS", True, ILP_OPTIONS),
     "highs": _m(highs, "exact ILP built directly in highspy, warm-started from greedy or from "
@@ -130,7 +136,7 @@ def solve(problem: CoverageProblem, method: str = "greedy", *, time_limit: float
     ----------
     problem : CoverageProblem
     method : str
-        A key of :data:`METHODS`: ``greedy``, ``greedy-prune``, ``ilp``, ``highs``,
+        A key of :data:`METHODS`: ``greedy``, ``seed-greedy``, ``greedy-prune``, ``ilp``, ``highs``,
         ``lp-round``, ``lagrangian``.
     time_limit : float, keyword-only, optional
         Seconds the exact and LP solvers may run (heuristics ignore it). When it strikes,

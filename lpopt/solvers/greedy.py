@@ -1,6 +1,7 @@
-"""Greedy multicover (the seed's Section III-B) and greedy with reverse-delete pruning.
+"""Greedy multicover: the seed's own (Section III-B, on the raw clause matrix), greedy on
+the problem as given, and greedy with reverse-delete pruning.
 
-The compiled kernels (a lazy max-heap greedy and a reverse delete) live here with the
+The compiled kernels (lazy max-heap greedies and a reverse delete) live here with the
 methods that call them.
 """
 
@@ -10,10 +11,12 @@ import numpy as np
 
 from .. import _lazy
 from .._lazy import njit
+from ..errors import InputError
 from ..problem import CoverageProblem
 from .result import Placement, Status, check_options, make_placement
 
-__all__ = ["greedy", "greedy_prune", "greedy_order", "prune", "greedy_kernel", "prune_kernel",
+__all__ = ["greedy", "greedy_prune", "seed_greedy", "seed_greedy_order", "SEED_GREEDY_OPTIONS",
+           "seed_greedy_kernel", "greedy_order", "prune", "greedy_kernel", "prune_kernel",
            "kernel_arrays", "heap_push", "heap_pop"]
 
 #: Problems with at most this many nonzeros run the greedy and prune kernels interpreted
@@ -131,6 +134,68 @@ def greedy_kernel(row_ptr, row_cols, col_ptr, col_rows, need, costs, selected):
 
 
 @njit(cache=True)
+def seed_greedy_kernel(row_ptr, row_cols, col_ptr, col_rows, need, weights, costs, rank,
+                       selected):
+    """Greedy multicover scoring each column by the *weight* of its still-short rows.
+
+    Row ``i`` adds ``weights[i]`` (its multiplicity: the raw rows it stands for) to the
+    score of each of its columns while it has fewer than ``need[i]`` picked columns. The
+    column with the largest score per unit cost is picked, ties to the smallest
+    ``rank[j]`` (``rank`` a permutation of the columns: ``arange`` is lowest index first);
+    scores are re-computed after every pick. With unit weights this is
+    :func:`greedy_kernel`. Extends ``selected`` in place; returns the picks in order and the
+    number of rows still short.
+    """
+    n_rows = row_ptr.size - 1
+    n_cols = col_ptr.size - 1
+    resid = need.copy()
+    for j in range(n_cols):
+        if selected[j]:
+            for p in range(col_ptr[j], col_ptr[j + 1]):
+                resid[col_rows[p]] -= 1
+    score = np.zeros(n_cols, dtype=np.int64)
+    n_open = 0
+    for i in range(n_rows):
+        if resid[i] > 0:
+            n_open += 1
+            for p in range(row_ptr[i], row_ptr[i + 1]):
+                score[row_cols[p]] += weights[i]
+    col_of_rank = np.empty(n_cols, dtype=np.int64)
+    for j in range(n_cols):
+        col_of_rank[rank[j]] = j
+    cap = n_cols + row_cols.size + 1
+    keys = np.empty(cap, dtype=np.float64)
+    ids = np.empty(cap, dtype=np.int64)
+    n_heap = 0
+    for j in range(n_cols):
+        if not selected[j] and score[j] > 0:
+            n_heap = heap_push(keys, ids, n_heap, -score[j] / costs[j], rank[j])
+    picks = np.empty(n_cols, dtype=np.int64)
+    n_picks = 0
+    while n_open > 0 and n_heap > 0:
+        key, r, n_heap = heap_pop(keys, ids, n_heap)
+        j = col_of_rank[r]
+        if selected[j] or score[j] == 0:
+            continue
+        current = -score[j] / costs[j]
+        if current != key:
+            n_heap = heap_push(keys, ids, n_heap, current, r)
+            continue
+        selected[j] = True
+        picks[n_picks] = j
+        n_picks += 1
+        for p in range(col_ptr[j], col_ptr[j + 1]):
+            i = col_rows[p]
+            if resid[i] > 0:
+                resid[i] -= 1
+                if resid[i] == 0:
+                    n_open -= 1
+                    for q in range(row_ptr[i], row_ptr[i + 1]):
+                        score[row_cols[q]] -= weights[i]
+    return picks[:n_picks], n_open
+
+
+@njit(cache=True)
 def prune_kernel(row_ptr, row_cols, col_ptr, col_rows, need, selected, order):
     """Reverse delete: drop each column of ``order`` whose rows all stay covered.
 
@@ -217,6 +282,68 @@ def prune(problem: CoverageProblem, selected: np.ndarray, order: np.ndarray) -> 
     _lazy.run_small(prune_kernel, rp, rc, cp_, cr, need, mask,
                     np.asarray(order, dtype=np.int64), small=problem.nnz <= SMALL_NNZ)
     return np.flatnonzero(mask)
+
+
+#: Options of ``seed-greedy``.
+SEED_GREEDY_OPTIONS = {"ties": "'lowest' (default: equal scores go to the lowest column "
+                               "index) or 'random' (to a random column order drawn from seed)"}
+
+
+def seed_greedy_order(problem: CoverageProblem, *, ties: str = "lowest",
+                      seed=None) -> tuple[np.ndarray, int]:
+    """Columns picked by the seed's greedy on ``problem`` (rows weighted by multiplicity).
+
+    Parameters
+    ----------
+    problem : CoverageProblem
+        Its :attr:`~lpopt.problem.CoverageProblem.row_multiplicity` weights each row.
+    ties : {"lowest", "random"}
+        Equal scores go to the lowest column index, or to the first column of a random
+        permutation drawn with ``seed``.
+    seed : int, numpy Generator or None
+
+    Returns
+    -------
+    picks : ndarray of int, shape (k,)
+        Columns in pick order.
+    n_open : int
+        Rows still short of their need (non-zero only if some row cannot be covered).
+    """
+    rp, rc, cp_, cr, need, costs = kernel_arrays(problem)
+    weights = np.asarray(problem.row_multiplicity, dtype=np.int64)
+    if ties == "lowest":
+        rank = np.arange(problem.n_cols, dtype=np.int64)
+    else:
+        rank = np.random.default_rng(seed).permutation(problem.n_cols).astype(np.int64)
+    mask = np.zeros(problem.n_cols, dtype=np.bool_)
+    picks, n_open = _lazy.run_small(seed_greedy_kernel, rp, rc, cp_, cr, need, weights, costs,
+                                    rank, mask, small=problem.nnz <= SMALL_NNZ)
+    return np.asarray(picks, dtype=np.int64), int(n_open)
+
+
+def seed_greedy(problem: CoverageProblem, *, time_limit=None, seed=None,
+                options=None) -> Placement:
+    """The seed's greedy (Section III-B): greedy on the raw coverage matrix.
+
+    The seed scores a column by its number of ones among the rows still to cover, in the
+    matrix of every clause of every start and trajectory, identical clauses counted each
+    time, and re-sorts after every pick. A merged row standing for ``m`` identical raw rows
+    (``problem.multiplicity``) therefore weighs ``m``; a row counts while it is short of its
+    need. Run on the merged but otherwise unreduced matrix (the exact reductions would
+    change every score). Same O(nnz log n_cols) as :func:`greedy`.
+
+    Options: ``ties`` (:data:`SEED_GREEDY_OPTIONS`); ``seed`` draws the random tie order.
+    """
+    opts = check_options("seed-greedy", options, SEED_GREEDY_OPTIONS)
+    ties = opts.get("ties", "lowest")
+    if ties not in ("lowest", "random"):
+        raise InputError(f"seed-greedy option ties: must be 'lowest' or 'random', got {ties!r}")
+    picks, n_open = seed_greedy_order(problem, ties=ties, seed=seed)
+    if n_open:
+        return make_placement(problem, None, Status.ERROR,
+                              message=f"greedy left {n_open} rows uncovered")
+    return make_placement(problem, picks, Status.FEASIBLE,
+                          info={"pick_order": picks.tolist(), "ties": ties})
 
 
 def greedy(problem: CoverageProblem, *, time_limit=None, seed=None, options=None) -> Placement:
