@@ -1,7 +1,8 @@
 """Calibrate the model's two free numbers (docs/model.md, "Calibration") on Table III's n = 1 cells.
 
 1. Without RGB-D: the uncertainty bound ``xi_m`` (the seed's Table II value is lost) such
-   that the seed's greedy places the paper's 12 landmarks in the corridor.
+   that the seed's greedy (``seed-greedy``: on the raw clause matrix, lowest-index ties)
+   places the paper's 12 landmarks in the corridor.
 2. With RGB-D, keeping that ``xi_m``: the depth range ``rgbd.far_m`` up to which walls are
    measured, such that greedy places the paper's 4 landmarks.
 
@@ -37,7 +38,7 @@ CALIBRATION = ROOT / "lpopt" / "data" / "calibration.toml"
 
 def greedy_count(scenario, env) -> int:
     cov = build_coverage(scenario, env=env, workers=2, show_progress=False)
-    sel = place_on_coverage(cov, cover_n=1, method="greedy").placement.selected
+    sel = place_on_coverage(cov, cover_n=1, method="seed-greedy").placement.selected
     return len(sel)
 
 

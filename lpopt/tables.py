@@ -1,7 +1,9 @@
 """Reproduction of the seed's Tables III and IV, with exact optima and optimality gaps.
 
 For each sensor configuration (without / with the RGB-D camera) and cover factor n = 1..7:
-the paper's count, the greedy of the seed (Sec. III-B), greedy with pruning, LP rounding,
+the paper's count, the greedy of the seed (Sec. III-B: on the raw clause matrix, lowest-index
+ties, and the spread of its count over random tie orders), greedy on the reduced problem,
+greedy with pruning, LP rounding,
 the exact optimum (HiGHS through highspy, with its status), the LP bound, the gap of greedy
 to the optimum, the problem sizes and the time of every stage. Writes CSV and LaTeX
 (``table3.csv``/``.tex``, ``table4.csv``/``.tex``), a ``.meta.json`` sidecar with the
@@ -9,13 +11,15 @@ scenarios, seed, time limits and code version, and the seed's figures (drawn by
 :mod:`lpopt.plotting`). :func:`run_table` returns a :class:`TableRun`; the figures' data
 (zeta per path, the cover-factor searches) are computed here, and plotting only draws.
 
-Table III is the corridor of the seed; Table IV is the Willow Garage office, since the seed's
-DISI building map is not available.
+Table III is the corridor of the seed; Table IV has one block per building (the Willow Garage
+office and the open-rmf clinic, level L1), since the seed's DISI building map is not
+available.
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import json
 import logging
@@ -62,25 +66,35 @@ class TableSpec:
 
     key: str
     roman: str
-    scenario: str
+    scenarios: tuple[str, ...]
     paper_scenario: str
     caption: str
+
+    @property
+    def scenario(self) -> str:
+        """The first (for Table III the only) scenario."""
+        return self.scenarios[0]
 
 
 TABLES = {
     "table3": TableSpec(
-        "table3", "III", "corridor", "corridor_4x70",
+        "table3", "III", ("corridor",), "corridor_4x70",
         "Landmarks placed in the 4 m x 70 m corridor (seed Table III), 100 straight paths."),
     "table4": TableSpec(
-        "table4", "IV", "willow", "disi_building",
-        "Landmarks placed in a real building (seed Table IV). The seed's DISI building map is "
-        "not available: lpopt uses the Willow Garage office map with 1000 room-to-room "
-        "trajectories, so the paper column is for a different building."),
+        "table4", "IV", ("willow", "clinic"), "disi_building",
+        "Landmarks placed in real buildings (seed Table IV). The seed's DISI building map is "
+        "not available: lpopt uses the Willow Garage office (ROS map) and the open-rmf "
+        "clinic (vector plan, level L1), 1000 room-to-room trajectories each, so the paper "
+        "column is for a different building."),
 }
 
-# Table methods: column name -> solver method.
-_HEURISTICS = {"greedy": "greedy", "greedy_prune": "greedy-prune", "lp_round": "lp-round",
+# Table methods: column name -> solver method. ``greedy`` is the seed's (raw clause matrix);
+# ``greedy_reduced`` the same rule on the reduced problem.
+_HEURISTICS = {"greedy": "seed-greedy", "greedy_reduced": "greedy",
+               "greedy_prune": "greedy-prune", "lp_round": "lp-round",
                "lagrangian": "lagrangian"}
+#: Random tie orders of the seed's greedy: seeds 0..TIE_SEEDS-1 (columns greedy_ties_*).
+TIE_SEEDS = 20
 _EXACT = "highs"
 #: Method options of the table runs. The Lagrangian method gets a fixed iteration budget,
 #: not a time limit, so every cell is deterministic (without one it runs 50-140 s a cell).
@@ -91,6 +105,8 @@ COLUMNS = [
     "ilp_status", "lp_bound", "gap_greedy_pct", "ilp_gap_pct", "n_candidates", "n_clauses",
     "n_rows_reduced", "n_capped", "coverage_s", "greedy_s", "greedy_prune_s", "lp_round_s",
     "ilp_s", "seed", "lagrangian", "lagrangian_bound", "lagrangian_s", "best_bound",
+    "greedy_reduced", "greedy_reduced_s", "gap_greedy_reduced_pct", "greedy_ties_min",
+    "greedy_ties_median", "greedy_ties_max",
 ]
 
 
@@ -126,6 +142,9 @@ class TableRun:
         ``(sensors, cover_n, column) -> selected`` candidate indices (None: no placement).
     seed, time_limit_s, use_cache, cache_dir
         The arguments of :func:`run_table`.
+    parts : tuple of TableRun
+        One run per building of the table (``frame`` is their rows together; the other
+        attributes are those of the first building). Empty for a one-building part.
     """
 
     frame: pd.DataFrame
@@ -140,6 +159,12 @@ class TableRun:
     time_limit_s: float = 60.0
     use_cache: bool = True
     cache_dir: object = None
+    parts: tuple = ()
+
+    @property
+    def buildings(self) -> tuple["TableRun", ...]:
+        """The one-building runs of the table (itself when it has one building)."""
+        return self.parts if self.parts else (self,)
 
     def placement_xy(self, sensors: str, n: int, column: str = "ilp") -> np.ndarray:
         """(L, 2) coordinates [m] of one cell's placement (empty without one)."""
@@ -179,6 +204,14 @@ def table_cell(cov: CoverageResult, n: int, *, sensors: str, scenario_name: str,
             row["lp_bound"] = out.placement.lower_bound
         if col == "lagrangian":
             row["lagrangian_bound"] = out.placement.lower_bound
+    ties = []
+    for s in range(TIE_SEEDS):
+        out = place_on_coverage(cov, method="seed-greedy", seed=s, options={"ties": "random"},
+                                **cached)
+        ties.append(len(out.placement.selected))
+    row["greedy_ties_min"] = int(min(ties))
+    row["greedy_ties_median"] = float(np.median(ties))
+    row["greedy_ties_max"] = int(max(ties))
     ex = place_on_coverage(cov, method=_EXACT, seed=seed, time_limit=time_limit_s, **cached)
     pl = ex.placement
     row["ilp"] = None if pl.selected is None else len(pl.selected)
@@ -196,10 +229,9 @@ def table_cell(cov: CoverageResult, n: int, *, sensors: str, scenario_name: str,
     row["n_rows_reduced"] = ex.n_rows
     row["n_capped"] = ex.n_capped
     placements["ilp"] = pl.selected
-    if row["ilp"] and row["greedy"] is not None:
-        row["gap_greedy_pct"] = round(100.0 * (row["greedy"] - row["ilp"]) / row["ilp"], 2)
-    else:
-        row["gap_greedy_pct"] = None
+    for col in ("greedy", "greedy_reduced"):
+        row[f"gap_{col}_pct"] = (round(100.0 * (row[col] - row["ilp"]) / row["ilp"], 2)
+                                 if row["ilp"] and row[col] is not None else None)
     for key in ("lp_bound", "lagrangian_bound"):
         if row[key] is not None:
             row[key] = round(float(row[key]), 4)
@@ -215,8 +247,9 @@ def run_table(table: str, *, scenario: Scenario | None = None, cover_factors=ran
     Parameters
     ----------
     table : {"table3", "table4"}
-    scenario : Scenario, optional
-        Override the table's built-in scenario (tests use a small one).
+    scenario : Scenario or sequence of Scenario, optional
+        Override the table's built-in scenarios (tests use small ones); one block of rows
+        per scenario.
     cover_factors : iterable of int
     workers : int
         Processes for clause generation (and the size of a Dask LocalCluster).
@@ -240,14 +273,25 @@ def run_table(table: str, *, scenario: Scenario | None = None, cover_factors=ran
     if table not in TABLES:
         raise InputError(f"table must be one of {sorted(TABLES)}, got {table!r}")
     spec = TABLES[table]
-    base = scenario if scenario is not None else load_scenario(spec.scenario)
+    if scenario is None:
+        bases = [load_scenario(name) for name in spec.scenarios]
+    elif isinstance(scenario, Scenario):
+        bases = [scenario]
+    else:
+        bases = list(scenario)
     scheduler = resolve_scheduler(scheduler)
     with contextlib.ExitStack() as stack:
         client = (stack.enter_context(dask_client(scheduler, workers=workers))
                   if scheduler is not None else None)
-        return _run_table(spec, base, list(cover_factors), workers=workers, client=client,
-                          use_cache=use_cache, cache_dir=cache_dir, time_limit_s=time_limit_s,
-                          seed=seed, show_progress=show_progress)
+        parts = [_run_table(spec, base, list(cover_factors), workers=workers, client=client,
+                            use_cache=use_cache, cache_dir=cache_dir,
+                            time_limit_s=time_limit_s, seed=seed,
+                            show_progress=show_progress) for base in bases]
+    if len(parts) == 1:
+        return parts[0]
+    frame = pd.concat([p.frame for p in parts], ignore_index=True)
+    return dataclasses.replace(parts[0], frame=frame, parts=tuple(parts),
+                               env_s=sum(p.env_s for p in parts))
 
 
 def _run_table(spec: TableSpec, base: Scenario, cover_factors: list, *, workers: int, client,
@@ -273,7 +317,7 @@ def _run_table(spec: TableSpec, base: Scenario, cover_factors: list, *, workers:
         kwargs = {"sensors": sensors, "scenario_name": base.name, "coverage_s": coverage_s,
                   "seed": seed, "time_limit_s": time_limit_s, "use_cache": use_cache,
                   "cache_dir": cache_dir}
-        bar = progress(total=len(cover_factors), desc=f"{spec.key} {sensors}", unit="n",
+        bar = progress(total=len(cover_factors), desc=f"{spec.key} {base.name} {sensors}", unit="n",
                        enabled=show_progress)
 
         def collect(i, result, sensors=sensors, bar=bar):
@@ -301,7 +345,8 @@ def _run_table(spec: TableSpec, base: Scenario, cover_factors: list, *, workers:
         finally:
             bar.close()
     df = pd.DataFrame(rows, columns=COLUMNS)
-    for col in ("paper", "greedy", "greedy_prune", "lp_round", "lagrangian", "ilp"):
+    for col in ("paper", "greedy", "greedy_reduced", "greedy_prune", "lp_round", "lagrangian",
+                "ilp", "greedy_ties_min", "greedy_ties_max"):
         df[col] = df[col].astype("Int64")  # counts stay integers next to missing cells
     return TableRun(frame=df, spec=spec, base=base, env=env, env_s=env_s, scenarios=scenarios,
                     coverages=coverages, placements=placements, seed=seed,
@@ -309,26 +354,39 @@ def _run_table(spec: TableSpec, base: Scenario, cover_factors: list, *, workers:
 
 
 def _latex(df: pd.DataFrame, spec: TableSpec) -> str:
-    """A booktabs table: one block per sensor configuration, one column per cover factor."""
+    """A booktabs table: one block per building and sensor configuration, one column per n."""
     ns = sorted(df["cover_n"].unique())
     lines = [
         r"\begin{table}[t]", r"\centering",
-        rf"\caption{{{spec.caption} Exact optimum by HiGHS; best bound = the largest certified lower bound of HiGHS, the LP relaxation and the Lagrangian dual; gap = (greedy - optimum) / optimum.}}",
+        rf"\caption{{{spec.caption} Greedy = the seed's greedy on the raw clause matrix (lowest-index ties; ties = min/median/max over {TIE_SEEDS} random tie orders); greedy (reduced) = the same rule on the reduced problem. Exact optimum by HiGHS; best bound = the largest certified lower bound of HiGHS, the LP relaxation and the Lagrangian dual; gap = (greedy - optimum) / optimum.}}",
         rf"\label{{tab:{spec.key}}}",
         r"\begin{tabular}{ll" + "r" * len(ns) + "}", r"\toprule",
         r" & & \multicolumn{" + str(len(ns)) + r"}{c}{cover factor $n$} \\",
         " & & " + " & ".join(str(n) for n in ns) + r" \\", r"\midrule",
     ]
-    labels = [("paper", "paper (greedy)"), ("greedy", "greedy"),
+    labels = [("paper", "paper (greedy)"), ("greedy", "greedy (seed)"),
+              ("ties", "ties min/med/max"), ("greedy_reduced", "greedy (reduced)"),
               ("greedy_prune", "greedy + prune"), ("lp_round", "LP rounding"),
               ("lagrangian", "Lagrangian"), ("ilp", "optimum"), ("best_bound", "best bound"),
               ("gap_greedy_pct", r"gap greedy [\%]")]
-    for sensors, title in (("no_rgbd", "no RGB-D"), ("rgbd", "RGB-D")):
-        sub = df[df["sensors"] == sensors].set_index("cover_n")
+    names = list(dict.fromkeys(df["scenario"]))
+    blocks = [(name, sensors) for name in names for sensors in ("no_rgbd", "rgbd")]
+    for b, (name, sensors) in enumerate(blocks):
+        title = {"no_rgbd": "no RGB-D", "rgbd": "RGB-D"}[sensors]
+        if len(names) > 1:
+            title = f"{name}, {title}"
+        sub = df[(df["sensors"] == sensors) & (df["scenario"] == name)].set_index("cover_n")
         for i, (col, label) in enumerate(labels):
             cells = []
             for n in ns:
-                v = sub.at[n, col] if n in sub.index else None
+                if n not in sub.index:
+                    cells.append("--")
+                    continue
+                if col == "ties":
+                    lo, med, hi = (sub.at[n, f"greedy_ties_{k}"] for k in ("min", "median", "max"))
+                    cells.append("--" if pd.isna(lo) else f"{int(lo)}/{float(med):g}/{int(hi)}")
+                    continue
+                v = sub.at[n, col]
                 if v is None or pd.isna(v):
                     cells.append("--")
                 elif col == "ilp" and sub.at[n, "ilp_status"] != "OPTIMAL":
@@ -338,7 +396,7 @@ def _latex(df: pd.DataFrame, spec: TableSpec) -> str:
                 else:
                     cells.append(str(int(v)))
             lines.append((title if i == 0 else "") + f" & {label} & " + " & ".join(cells) + r" \\")
-        lines.append(r"\midrule" if sensors == "no_rgbd" else r"\bottomrule")
+        lines.append(r"\midrule" if b < len(blocks) - 1 else r"\bottomrule")
     lines += [r"\end{tabular}", r"\end{table}", ""]
     if (df["ilp_status"] != "OPTIMAL").any():
         lines.insert(-3, r"\multicolumn{" + str(len(ns) + 2) +
@@ -358,7 +416,10 @@ def write_table(run: TableRun, out_dir) -> list[Path]:
         "table": spec.key, "paper_table": spec.roman, "caption": spec.caption,
         "seed": run.seed, "time_limit_s_per_exact_solve": run.time_limit_s,
         "methods": {**_HEURISTICS, "ilp": _EXACT}, "method_options": _OPTIONS,
-        "scenarios": {k: s.to_dict() for k, s in run.scenarios.items()},
+        "tie_break_seeds": list(range(TIE_SEEDS)),
+        "scenarios": ({k: s.to_dict() for k, s in run.scenarios.items()} if not run.parts else
+                      {f"{part.base.name}/{k}": s.to_dict() for part in run.parts
+                       for k, s in part.scenarios.items()}),
     })
     # the three files appear together or not at all (a full disk fails before any rename)
     with atomic_files(csv_path, tex_path, meta_path) as (tmp_csv, tmp_tex, tmp_meta):
@@ -406,8 +467,9 @@ def make_figures(run: TableRun, out_dir) -> list[Path]:
 
     Table III: ``fig3_corridor_n1.png``, ``fig3_corridor_n5.png`` (placements with and
     without RGB-D) and ``fig4_zeta_boxplot.png`` (zeta(m_i, n) over the paths, gamma_f = 0.4).
-    Table IV: ``fig5_willow_trajectories.png``, ``fig5_willow_n1.png`` (gamma_f = 0) and
-    ``fig5_willow_n5.png`` (the cover factor found for gamma_f = 0.4, nu_d = 0.95).
+    Table IV, for each building ``<name>``: ``fig5_<name>_trajectories.png``,
+    ``fig5_<name>_n1.png`` (gamma_f = 0) and ``fig5_<name>_n5.png`` (the cover factor found
+    for gamma_f = 0.4, nu_d = 0.95).
     """
     out = Path(out_dir)
     spec, env = run.spec, run.env
@@ -433,24 +495,34 @@ def make_figures(run: TableRun, out_dir) -> list[Path]:
                                       "corridor paths (seed Fig. 4), optimal placements")
         written.append(save_figure(fig, out / "fig4_zeta_boxplot.png"))
     else:
-        fig = plot_environment(env, n_trajectories=None,
-                               title=f"{name}: {len(env.trajectories)} room-to-room "
-                                     f"trajectories (seed Fig. 5a)")
-        written.append(save_figure(fig, out / "fig5_willow_trajectories.png"))
-        if 1 in placements_done:
-            fig = plot_placements(env, both(1), n_trajectories=0,
-                                  title=f"{name}: optimal placements, n = 1, no missed "
-                                        f"detections (seed Fig. 5b)")
-            written.append(save_figure(fig, out / "fig5_willow_n1.png"))
-        found = []
-        for s, res in cover_searches(run).items():
-            sel = res.outcome.placement.selected
-            xy = run.coverages[s].candidates[np.asarray(sel, dtype=int)]
-            n_txt = res.result.n if res.result.n is not None else f">{10}"
-            found.append((f"{_LABELS[s]}, n = {n_txt}", xy, _COLOURS[s]))
-        fig = plot_placements(env, found, n_trajectories=0,
-                              title=f"{name}: placements for miss probability "
-                                    f"{FIG4_MISS_PROB} and success {FIG4_CONFIDENCE} "
-                                    f"(seed Fig. 5c; n from the search)")
-        written.append(save_figure(fig, out / "fig5_willow_n5.png"))
+        for part in run.buildings:
+            written += _building_figures(part, out)
+    return written
+
+
+def _building_figures(run: TableRun, out: Path) -> list[Path]:
+    """Seed Fig. 5 for one building: ``fig5_<name>_trajectories.png``, ``_n1.png``, ``_n5.png``."""
+    env, name = run.env, run.base.name
+    written = []
+    fig = plot_environment(env, n_trajectories=None,
+                           title=f"{name}: {len(env.trajectories)} room-to-room "
+                                 f"trajectories (seed Fig. 5a)")
+    written.append(save_figure(fig, out / f"fig5_{name}_trajectories.png"))
+    if 1 in {k[1] for k in run.placements}:
+        fig = plot_placements(env, [(f"{_LABELS[s]}, n = 1", run.placement_xy(s, 1), _COLOURS[s])
+                                    for s in ("no_rgbd", "rgbd")], n_trajectories=0,
+                              title=f"{name}: optimal placements, n = 1, no missed "
+                                    f"detections (seed Fig. 5b)")
+        written.append(save_figure(fig, out / f"fig5_{name}_n1.png"))
+    found = []
+    for s, res in cover_searches(run).items():
+        sel = res.outcome.placement.selected
+        xy = run.coverages[s].candidates[np.asarray(sel, dtype=int)]
+        n_txt = res.result.n if res.result.n is not None else f">{10}"
+        found.append((f"{_LABELS[s]}, n = {n_txt}", xy, _COLOURS[s]))
+    fig = plot_placements(env, found, n_trajectories=0,
+                          title=f"{name}: placements for miss probability "
+                                f"{FIG4_MISS_PROB} and success {FIG4_CONFIDENCE} "
+                                f"(seed Fig. 5c; n from the search)")
+    written.append(save_figure(fig, out / f"fig5_{name}_n5.png"))
     return written

@@ -27,7 +27,7 @@ from ._options import scheduler_option, workers_option
 @click.option("--json", "as_json", is_flag=True,
               help="Print one JSON object (files and timings).")
 def reproduce_cmd(what, out_dir, workers, scheduler, time_limit_s, seed, no_cache, no_figures, as_json):
-    """Recompute the seed's Table III (corridor) and/or Table IV (Willow) with exact optima."""
+    """Recompute the seed's Table III (corridor) and/or Table IV (Willow, clinic) with exact optima."""
     set_quiet(as_json)
     tables = ["table3", "table4"] if what == "all" else [what]
     report = {}
@@ -43,9 +43,11 @@ def reproduce_cmd(what, out_dir, workers, scheduler, time_limit_s, seed, no_cach
         report[table] = {"files": [str(f) for f in files], "runtime_s": round(elapsed, 2),
                          "all_optimal": bool((df["ilp_status"] == "OPTIMAL").all())}
         if not as_json:
-            cols = ["sensors", "cover_n", "paper", "greedy", "greedy_prune", "lp_round", "ilp",
-                    "ilp_status", "lp_bound", "gap_greedy_pct"]
-            click.echo(f"{table} ({run.base.name}) in {elapsed:.1f} s")
+            cols = ["scenario", "sensors", "cover_n", "paper", "greedy", "greedy_ties_min",
+                    "greedy_ties_max", "greedy_reduced", "greedy_prune", "lp_round", "ilp",
+                    "ilp_status", "best_bound", "gap_greedy_pct"]
+            names = ", ".join(part.base.name for part in run.buildings)
+            click.echo(f"{table} ({names}) in {elapsed:.1f} s")
             click.echo(df[cols].to_string(index=False))
             click.echo("wrote " + ", ".join(str(f) for f in files))
     if as_json:
