@@ -131,6 +131,24 @@ class NoiseConfig(_Section):
                                         "seed Table II (0.1 mrad)", lo=_SIGMA_LO, hi=_SIGMA_HI)
     encoder_sigma_left_rad: float = _f(1e-4, "std of the left encoder angle increment [rad]",
                                        "seed Table II (0.1 mrad)", lo=_SIGMA_LO, hi=_SIGMA_HI)
+    odometry: str = _f("seed", "odometry motion model: 'seed' (process noise on the "
+                       "accelerations, encoders measure v and omega) or 'proportional' "
+                       "(plus pose noise that grows with the distance and angle of each step, "
+                       "Thrun's odometry motion model, alphas below)",
+                       "docs/model.md, \"Odometry motion model\"; off by default (the seed's)",
+                       choices=("seed", "proportional"))
+    odometry_alpha1: float = _f(0.01, "rotation variance per squared rotation, odometry = "
+                                "'proportional' [rad^2/rad^2]",
+                                "chosen (Thrun et al., Probabilistic Robotics, Table 5.6)",
+                                lo=0.0, hi=10.0)
+    odometry_alpha2: float = _f(0.001, "rotation variance per squared translation [rad^2/m^2]",
+                                "chosen: heading std 0.11 rad after 100 m straight at the "
+                                "default speed and period", lo=0.0, hi=10.0)
+    odometry_alpha3: float = _f(0.01, "translation variance per squared translation [m^2/m^2]",
+                                "chosen: along-track std 0.25 m after 100 m at the default "
+                                "speed and period (sqrt(alpha3 D v ts))", lo=0.0, hi=10.0)
+    odometry_alpha4: float = _f(0.001, "translation variance per squared rotation [m^2/rad^2]",
+                                "chosen (Thrun et al., Table 5.6)", lo=0.0, hi=10.0)
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,13 @@ import numpy as np
 
 from ..config import NoiseConfig, RgbdConfig, RobotConfig
 from ..errors import InputError
-from .models import encoder_rows, motion_jacobian, process_noise, wall_rows
+from .models import (
+    encoder_rows,
+    motion_jacobian,
+    odometry_noise,
+    process_noise,
+    wall_rows,
+)
 from .visibility import visible_walls
 
 __all__ = ["LinearisedTrajectory", "linearise"]
@@ -31,7 +37,8 @@ class LinearisedTrajectory:
     F : numpy.ndarray, shape (K, 5, 5)
         ``F[k]`` maps the state at step ``k-1`` to step ``k``; ``F[0]`` is the identity.
     Q : numpy.ndarray, shape (K, 5, 5)
-        Process noise added by the step into ``k``; ``Q[0]`` is zero.
+        Process noise added by the step into ``k`` (with ``noise.odometry = "proportional"``
+        also the odometry model's pose noise); ``Q[0]`` is zero.
     meas_ptr : numpy.ndarray, shape (K + 1,), int64
         Rows ``meas_ptr[k]:meas_ptr[k+1]`` are the measurements available at step ``k``.
     meas_h : numpy.ndarray, shape (M, 5), float64
@@ -88,6 +95,8 @@ def linearise(states, ts_s, robot: RobotConfig, noise: NoiseConfig, *, walls=Non
         F[0] = np.eye(5)
         F[1:] = motion_jacobian(p[:-1], ts_s)
         Q[1:] = process_noise(p[:-1], ts_s, noise)
+        if noise.odometry != "seed":  # pose noise of the step (Thrun's odometry model)
+            Q[1:] += odometry_noise(p[:-1], ts_s, noise)
     He, var_e = encoder_rows(robot, noise)
 
     use_walls = walls is not None and rgbd is not None and rgbd.enabled and K > 0

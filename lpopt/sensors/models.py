@@ -27,6 +27,7 @@ __all__ = [
     "motion_jacobian",
     "noise_input",
     "process_noise",
+    "odometry_noise",
     "encoder_rows",
     "encoder_steady_state",
     "camera_measurement",
@@ -166,6 +167,55 @@ def process_noise(states, ts_s, noise: NoiseConfig) -> np.ndarray:
     G = noise_input(states, ts_s)
     e = np.array([noise.sigma_a**2, noise.sigma_alpha**2])
     return np.einsum("...ia,a,...ja->...ij", G, e, G)
+
+
+def odometry_noise(states, ts_s, noise: NoiseConfig) -> np.ndarray:
+    """Extra pose noise of the ``proportional`` odometry model (zero for ``seed``).
+
+    Thrun's odometry motion model (Probabilistic Robotics, Sec. 5.4): each step of the
+    nominal motion is a rotation ``r1``, a translation ``d`` and a rotation ``r2`` (here
+    ``r1 = r2 = omega ts / 2``, ``d = v ts``), disturbed by independent noise of variances
+
+    ``var r1 = a1 r1^2 + a2 d^2``, ``var d = a3 d^2 + a4 (r1^2 + r2^2)``,
+    ``var r2 = a1 r2^2 + a2 d^2``,
+
+    mapped into ``[x, y, theta]`` by the Jacobian of ``x' = x + d cos(theta + r1)``,
+    ``y' = y + d sin(theta + r1)``, ``theta' = theta + r1 + r2``. The encoders do not see this
+    noise (it stands for slip and unmodelled wheel geometry), so along-track error grows
+    with the distance walked where walls fix only the lateral position: after ``D`` metres
+    straight its std is ``sqrt(a3 D v ts)``.
+
+    Parameters
+    ----------
+    states : array_like, shape (..., 5)
+        The states the steps start from.
+    ts_s : float
+    noise : NoiseConfig
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 5, 5)
+        Non-zero only in the ``[x, y, theta]`` block.
+    """
+    p = _states(states)
+    ts = _ts(ts_s)
+    out = np.zeros(p.shape[:-1] + (5, 5))
+    if noise.odometry == "seed":
+        return out
+    th, v, om = p[..., 2], p[..., 3], p[..., 4]
+    r = om * ts / 2
+    d = np.abs(v) * ts
+    a1, a2, a3, a4 = (noise.odometry_alpha1, noise.odometry_alpha2, noise.odometry_alpha3,
+                      noise.odometry_alpha4)
+    m = np.stack([a1 * r**2 + a2 * d**2, a3 * d**2 + a4 * 2 * r**2, a1 * r**2 + a2 * d**2],
+                 axis=-1)
+    c, s = np.cos(th + r), np.sin(th + r)
+    V = np.zeros(p.shape[:-1] + (3, 3))
+    V[..., 0, 0], V[..., 0, 1] = -d * s, c
+    V[..., 1, 0], V[..., 1, 1] = d * c, s
+    V[..., 2, 0], V[..., 2, 2] = 1.0, 1.0
+    out[..., :3, :3] = np.einsum("...ia,...a,...ja->...ij", V, m, V)
+    return out
 
 
 # --------------------------------------------------------------------------- encoders
