@@ -171,7 +171,7 @@ def main(argv=None) -> int:
         xi_source = (f"calibrated on the seed's Table III n = 1 cell without RGB-D: the paper's "
                      f"greedy count ({target['no_rgbd']}) in the corridor on [{a:.4f}, {b:.4f}]"
                      f" m, the middle of the widest run of such values on the scan grid "
-                     f"(experiments/calibrate.py)")
+                     f"(experiments/calibrate.py, seed-greedy)")
         if got2 == target["rgbd"]:
             how = f"the paper's greedy count ({target['rgbd']})"
         else:
@@ -179,7 +179,7 @@ def main(argv=None) -> int:
                    f"{got2},")
         far_source = (f"calibrated on the seed's Table III n = 1 cell with RGB-D, keeping xi_m: "
                       f"{how} on [{a2:.3f}, {b2:.3f}] m, the middle of the widest run "
-                      f"(experiments/calibrate.py)")
+                      f"(experiments/calibrate.py, seed-greedy)")
         write_calibration(CALIBRATION, xi, xi_source, far, far_source)
         log(f"wrote {CALIBRATION}")
     return 0

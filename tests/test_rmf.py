@@ -181,6 +181,27 @@ def test_every_lane_trajectory_keeps_its_clearance_checked_with_shapely():
             assert np.linalg.norm(t.xy[-1] - lanes.xy[wp[b]]) < 0.1
 
 
+@pytest.mark.slow
+def test_clinic_room_to_room_trajectories_keep_their_clearance_checked_with_shapely():
+    """The Table IV paths of the built-in clinic (all 1000): every sample at least the
+    scenario's clearance from every wall and from the free space's boundary."""
+    scen = load_scenario("clinic")
+    env = build_environment(scen)
+    plan = env.plan
+    clearance = scen.trajectories.clearance_m
+    assert len(env.trajectories) == 1000
+    obstacles = shapely.union_all([MultiLineString(list(plan.walls)), plan.free.boundary])
+    shapely.prepare(obstacles)
+    shapely.prepare(plan.free)
+    worst = np.inf
+    for t in env.trajectories:
+        pts = shapely.points(t.xy)
+        assert shapely.covers(plan.free, pts).all(), t.name
+        worst = min(worst, float(shapely.distance(pts, obstacles).min()))
+        assert np.abs(t.omega).max() <= math.radians(scen.trajectories.max_turn_rate_deg_s) + 1e-9
+    assert worst >= clearance - 1e-6, worst
+
+
 def test_lane_trajectories_visit_every_route_before_repeating_and_are_seeded():
     plan = _plan("hotel", "L1")
     kw = dict(speed_mps=SPEED, ts_s=TS, clearance_m=CLEARANCE, max_turn_rate_radps=TURN)
