@@ -16,7 +16,7 @@ and writes ``results/verify_table4.csv``.
 Usage::
 
     python experiments/verify_placements.py [--scenarios corridor willow] [--out ...]
-    python experiments/verify_placements.py --table4
+    python experiments/verify_placements.py --table4 [--scenarios clinic --out ...]
 """
 
 from __future__ import annotations
@@ -40,7 +40,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenarios", nargs="+", default=["corridor", "willow"])
+    ap.add_argument("--scenarios", nargs="+", default=None,
+                    help="default corridor willow, or with --table4 every Table IV building")
     ap.add_argument("--cover", type=int, default=1)
     ap.add_argument("--out", default=None,
                     help="CSV to write (default results/verify_placements.csv, or "
@@ -50,6 +51,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.table4:
         return verify_table4(args)
+    if args.scenarios is None:
+        args.scenarios = ["corridor", "willow"]
     if args.out is None:
         args.out = str(ROOT / "results" / "verify_placements.csv")
     rows, scenarios = [], {}
@@ -98,7 +101,7 @@ def verify_table4(args) -> int:
     out = args.out or str(ROOT / "results" / "verify_table4.csv")
     time_limit = 60.0  # lpopt reproduce's default, so the solves come from its cache
     rows, scenarios = [], {}
-    for name in TABLES["table4"].scenarios:
+    for name in args.scenarios or TABLES["table4"].scenarios:
         base = load_scenario(name)
         scenarios[name] = base.to_dict()
         env = build_environment(base)

@@ -26,6 +26,7 @@ beyond the merged matrix, and the matrix is the same whatever the chunks and eng
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import logging
 import multiprocessing as mp
 import os
@@ -263,6 +264,15 @@ class CoverageResult:
     runtime_s: float
     scenario: dict = field(default_factory=dict)
     cache_key: str = ""
+
+    def __post_init__(self) -> None:
+        # the problem carries the multiplicities, so the seed's greedy (``seed-greedy``)
+        # counts identical clauses on ``cov.problem`` as well as in the pipeline
+        mult = np.asarray(self.clause_multiplicity)
+        if (self.problem.multiplicity is None and mult.shape == (self.problem.n_rows,)
+                and (mult.size == 0 or mult.min() >= 1)):
+            object.__setattr__(self, "problem",
+                               dataclasses.replace(self.problem, multiplicity=mult))
 
     @property
     def n_candidates(self) -> int:

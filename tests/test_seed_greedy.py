@@ -137,3 +137,16 @@ def test_on_clauses_of_a_scenario(short_corridor_cov):
         assert check_feasible(cov.problem.with_cover(n)[0], out.placement.selected).ok
         assert out.n_rows == cov.n_clauses  # solved unreduced
     assert raw_problem(cov).row_multiplicity.sum() == cov.n_clauses_raw
+
+
+def test_coverage_result_problem_carries_the_multiplicity(short_corridor_cov, tmp_path):
+    """cov.problem (built or loaded from its .npz) weights rows as the pipeline does."""
+    from lpopt.coverage import CoverageResult
+    _, _, cov = short_corridor_cov
+    assert cov.problem.row_multiplicity.tolist() == cov.clause_multiplicity.tolist()
+    cov.save(tmp_path / "c.npz")
+    back = CoverageResult.load(tmp_path / "c.npz")
+    assert back.problem.row_multiplicity.tolist() == cov.clause_multiplicity.tolist()
+    direct = solve(back.problem, "seed-greedy").selected.tolist()
+    piped = place_on_coverage(cov, method="seed-greedy", cover_n=1).placement.selected.tolist()
+    assert direct == piped
