@@ -225,9 +225,9 @@ def _propagate(F, Q, meas_ptr, meas_h, meas_var, start_step, start_P, xi2, suspe
             while a < n:
                 half = 0.5 * (P[0, a] - P[6, a])
                 lam = 0.5 * (P[0, a] + P[6, a]) + np.sqrt(half * half + P[1, a] * P[1, a])
-                if lam > near2:
+                if lam > near2[k]:
                     clean[slot_of[a]] = False
-                if lam > xi2:
+                if lam > xi2[k]:
                     stops[slot_of[a]] = k
                     n -= 1
                     if a != n:
@@ -309,8 +309,11 @@ def violation_steps(F, Q, meas_ptr, meas_h, meas_var, P0, is_start, xi2):
     P0 : (K, 5, 5) float64
         Covariance assigned at a start (the reset covariance for that pose).
     is_start : (K,) bool
-    xi2 : float
-        Squared uncertainty bound [m^2].
+    xi2 : (K,) float64
+        Squared uncertainty bound of every step [m^2] (``[[zones]]`` make it vary; a
+        constant array gives the single-bound answer). The early end stays exact with a
+        per-step bound: a bounded start's covariance stays below its bounding start's at
+        every later step, so it is below that step's bound whenever the bounding one is.
 
     Returns
     -------
@@ -323,7 +326,7 @@ def violation_steps(F, Q, meas_ptr, meas_h, meas_var, P0, is_start, xi2):
     start_P = np.empty((S, 5, 5))
     for i in range(S):
         start_P[i] = P0[starts[i]]
-    near2 = (1.0 - _BOUND_MARGIN) * xi2
+    near2 = (1.0 - _BOUND_MARGIN) * xi2  # per step, like xi2
     stops, dominator, suspended_at, saved, clean = _propagate(
         F, Q, meas_ptr, meas_h, meas_var, starts, start_P, xi2, True, _BOUND_TOL, near2)
     # chain_ok[i]: i and every start bounding it stayed below near2 while active, and the

@@ -49,7 +49,7 @@ from .geometry.trajectories import Trajectory
 from .problem import CoverageProblem
 from .problem_io import load_problem, save_problem
 from .reduce import RowMerger, merge_identical_rows, take_rows
-from .scenario import Environment, Scenario, build_environment
+from .scenario import Environment, Scenario, build_environment, xi_along, zone_regions
 from .sensors.ekf import (
     reference_step,
     reset_covariance,
@@ -92,6 +92,9 @@ class SensorSetup:
     reset_base : (5, 5) float64, optional
         P_reset at heading 0, computed once here so that worker processes do not each
         solve for it again.
+    zones : tuple of (shapely geometry, float)
+        The ``[[zones]]`` bounds (:func:`lpopt.scenario.zone_regions`); empty: the bound is
+        ``placement.xi_m`` everywhere.
     """
 
     walls: np.ndarray
@@ -102,10 +105,15 @@ class SensorSetup:
     rgbd: RgbdConfig
     placement: PlacementConfig
     reset_base: np.ndarray | None = None
+    zones: tuple = ()
 
     @property
     def use_walls(self) -> bool:
         return bool(self.rgbd.enabled)
+
+    def xi_steps(self, states: np.ndarray) -> np.ndarray:
+        """The bound xi at every step of ``states`` (K, 5) [m], shape (K,)."""
+        return xi_along(self.zones, self.placement.xi_m, states[:, :2])
 
 
 @dataclass(frozen=True)
@@ -154,12 +162,14 @@ def _prepare(states: np.ndarray, ts_s: float, setup: SensorSetup):
     return lin, vis, is_start, P0
 
 
-def _check_reset(P0: np.ndarray, xi_m: float) -> None:
+def _check_reset(P0: np.ndarray, xi: np.ndarray) -> None:
     f0 = float(np.sqrt(np.max(np.linalg.eigvalsh(P0[0, :2, :2]))))
-    if not f0 <= xi_m:
+    xi_min = float(np.min(xi)) if np.size(xi) else np.inf
+    if not f0 <= xi_min:
         raise InputError(
-            f"[placement] xi_m must be at least the uncertainty right after a detection, "
-            f"f(P_reset) = {f0:.4g} m; got xi_m = {xi_m:.4g} m"
+            f"[placement] xi_m (and every [[zones]] xi_m on a trajectory) must be at least the "
+            f"uncertainty right after a detection, f(P_reset) = {f0:.4g} m; got "
+            f"xi_m = {xi_min:.4g} m"
         )
 
 
@@ -179,14 +189,14 @@ def trajectory_clauses(states: np.ndarray, ts_s: float, setup: SensorSetup) -> T
     TrajectoryClauses
     """
     lin, vis, is_start, P0 = _prepare(states, ts_s, setup)
-    xi = float(setup.placement.xi_m)
+    xi = setup.xi_steps(states)
     _check_reset(P0, xi)
     starts, stops = _kernels.violation_steps(
         np.ascontiguousarray(lin.F, dtype=np.float64), np.ascontiguousarray(lin.Q, dtype=np.float64),
         np.ascontiguousarray(lin.meas_ptr, dtype=np.int64),
         np.ascontiguousarray(lin.meas_h, dtype=np.float64).reshape(-1, 5),
         np.ascontiguousarray(lin.meas_var, dtype=np.float64),
-        np.ascontiguousarray(P0), is_start, xi * xi,
+        np.ascontiguousarray(P0), is_start, xi * xi,  # per step; constant without zones
     )
     hit = stops >= 0
     q, k = starts[hit], stops[hit]
@@ -204,7 +214,7 @@ def trajectory_clauses_reference(states: np.ndarray, ts_s: float,
     form, and the clause is a Python set union of the visible sets. Slow by design.
     """
     lin, vis, is_start, P0 = _prepare(states, ts_s, setup)
-    xi = float(setup.placement.xi_m)
+    xi = setup.xi_steps(states)
     _check_reset(P0, xi)
     K = states.shape[0]
     rows, q_out, k_out = [], [], []
@@ -215,7 +225,7 @@ def trajectory_clauses_reference(states: np.ndarray, ts_s: float,
         P = P0[q].copy()
         for k in range(q + 1, K):
             P = reference_step(lin, P, k)
-            if np.sqrt(np.max(np.linalg.eigvalsh(P[:2, :2]))) > xi:
+            if np.sqrt(np.max(np.linalg.eigvalsh(P[:2, :2]))) > xi[k]:
                 rows.append(sorted(set().union(*vis_sets[q + 1:k + 1])))
                 q_out.append(q)
                 k_out.append(k)
@@ -249,6 +259,12 @@ class CoverageResult:
         ``Scenario.to_dict()`` of the scenario that produced it (with the sensor choice).
     cache_key : str
         The coverage cache key it is stored under ("" outside the cache); checked on load.
+    trajectory_weight : (T,) float64
+        Weight of every trajectory (:attr:`lpopt.geometry.Trajectory.weight`).
+    clause_traj_ptr : (R+1,) int64 and clause_traj_idx : (N,) int64
+        CSR incidence of rows and trajectories: the distinct trajectories (sorted) whose
+        emitted clauses a row stands for. A trajectory stays within xi exactly when every
+        row it emits is satisfied (:meth:`trajectories_within`).
     """
 
     problem: CoverageProblem
@@ -264,6 +280,9 @@ class CoverageResult:
     runtime_s: float
     scenario: dict = field(default_factory=dict)
     cache_key: str = ""
+    trajectory_weight: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    clause_traj_ptr: np.ndarray = field(default_factory=lambda: np.zeros(1, np.int64))
+    clause_traj_idx: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     def __post_init__(self) -> None:
         # the problem carries the multiplicities, so the seed's greedy (``seed-greedy``)
@@ -277,6 +296,26 @@ class CoverageResult:
     @property
     def n_candidates(self) -> int:
         return int(self.candidates.shape[0])
+
+    @property
+    def clause_weight(self) -> np.ndarray:
+        """Weight of every row (R,): the sum of the weights of the distinct trajectories it
+        comes from (docs/model.md, "Your own inputs")."""
+        rows = np.repeat(np.arange(self.n_clauses), np.diff(self.clause_traj_ptr))
+        return np.bincount(rows, weights=self.trajectory_weight[self.clause_traj_idx],
+                           minlength=self.n_clauses)
+
+    def trajectories_within(self, satisfied: np.ndarray) -> np.ndarray:
+        """Which trajectories keep f(P) <= xi given the satisfied rows, (T,) bool.
+
+        ``satisfied`` is a (R,) bool mask; a trajectory is within xi iff every row it emits
+        is satisfied (a trajectory that emits none always is).
+        """
+        satisfied = np.asarray(satisfied, dtype=bool)
+        rows = np.repeat(np.arange(self.n_clauses), np.diff(self.clause_traj_ptr))
+        bad = np.zeros(self.n_trajectories, bool)
+        bad[self.clause_traj_idx[~satisfied[rows]]] = True
+        return ~bad
 
     @property
     def n_clauses(self) -> int:
@@ -303,6 +342,9 @@ class CoverageResult:
             "clause_stop": self.clause_stop,
             "clause_multiplicity": self.clause_multiplicity,
             "empty_clauses": np.asarray(self.empty_clauses, dtype=np.int64).reshape(-1, 3),
+            "trajectory_weight": self.trajectory_weight,
+            "clause_traj_ptr": self.clause_traj_ptr,
+            "clause_traj_idx": self.clause_traj_idx,
         }
         meta = {
             "kind": "lpopt-coverage",
@@ -327,7 +369,9 @@ class CoverageResult:
         n_rows, n_cols = loaded.problem.n_rows, loaded.problem.n_cols
         shapes = {"candidates_xy": (n_cols, 2), "clause_trajectory": (n_rows,),
                   "clause_start": (n_rows,), "clause_stop": (n_rows,),
-                  "clause_multiplicity": (n_rows,), "empty_clauses": (None, 3)}
+                  "clause_multiplicity": (n_rows,), "empty_clauses": (None, 3),
+                  "trajectory_weight": (meta.get("n_trajectories"),),
+                  "clause_traj_ptr": (n_rows + 1,), "clause_traj_idx": (None,)}
         for key, shape in shapes.items():
             if key not in ex:
                 raise InputError(f"{path}: coverage file lacks the array {key!r}")
@@ -339,6 +383,13 @@ class CoverageResult:
                                  f"for {n_rows} clauses x {n_cols} candidates")
         if not np.all(np.isfinite(ex["candidates_xy"])):
             raise InputError(f"{path}: array 'candidates_xy' holds non-finite coordinates")
+        ptr, idx = ex["clause_traj_ptr"], ex["clause_traj_idx"]
+        n_traj = ex["trajectory_weight"].shape[0]
+        if (ptr[0] != 0 or ptr[-1] != idx.shape[0] or np.any(np.diff(ptr) < 0)
+                or (idx.size and (idx.min() < 0 or idx.max() >= n_traj))):
+            raise InputError(f"{path}: arrays 'clause_traj_ptr'/'clause_traj_idx' are not a "
+                             f"row-trajectory incidence of {n_rows} rows and {n_traj} "
+                             f"trajectories")
         for key in ("n_trajectories", "n_starts", "n_clauses_raw", "runtime_s"):
             if not isinstance(meta.get(key), (int, float)) or isinstance(meta.get(key), bool):
                 raise InputError(f"{path}: metadata {key!r} is missing or not a number")
@@ -351,6 +402,8 @@ class CoverageResult:
             empty_clauses=tuple(tuple(int(v) for v in row) for row in ex["empty_clauses"]),
             runtime_s=float(meta["runtime_s"]), scenario=meta.get("scenario", {}),
             cache_key=str(meta.get("cache_key", "")),
+            trajectory_weight=ex["trajectory_weight"].astype(np.float64),
+            clause_traj_ptr=ptr.astype(np.int64), clause_traj_idx=idx.astype(np.int64),
         )
 
 
@@ -377,6 +430,9 @@ class ChunkClauses:
         Starts simulated and clauses emitted in the chunk.
     empty : tuple of (trajectory, start, stop)
         The chunk's clauses with no candidate, in order.
+    traj_ptr : (R+1,) int64 and traj_idx : (N,) int64
+        CSR incidence of the rows and the distinct trajectories (global indices) of the
+        chunk that emit them (for clause weights and trajectories within xi).
     """
 
     first: int
@@ -390,6 +446,8 @@ class ChunkClauses:
     n_starts: int
     n_raw: int
     empty: tuple
+    traj_ptr: np.ndarray = field(default_factory=lambda: np.zeros(1, np.int64))
+    traj_idx: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
 
 @dataclass(frozen=True)
@@ -434,8 +492,10 @@ class ClauseJob:
         keep, inverse = merge_identical_rows(indptr, indices)
         count = np.bincount(inverse, minlength=keep.shape[0]).astype(np.int64)
         sub_ptr, sub_idx = take_rows(indptr, indices, keep)
+        t_ptr, t_idx = _row_trajectories(inverse, traj, keep.shape[0])
         return ChunkClauses(first, len(trajectories), sub_ptr, sub_idx, traj[keep],
-                            start[keep], stop[keep], count, n_starts, n_raw, tuple(empty))
+                            start[keep], stop[keep], count, n_starts, n_raw, tuple(empty),
+                            t_ptr, t_idx)
 
 
 def setup_from_environment(env: Environment, scenario: Scenario) -> SensorSetup:
@@ -446,6 +506,7 @@ def setup_from_environment(env: Environment, scenario: Scenario) -> SensorSetup:
         robot=scenario.robot, noise=scenario.noise, camera=scenario.camera,
         rgbd=scenario.rgbd, placement=scenario.placement,
         reset_base=reset_covariance(scenario.robot, scenario.noise, scenario.camera, theta=0.0),
+        zones=zone_regions(scenario, env.plan),
     )
 
 
@@ -679,8 +740,22 @@ def build_coverage(scenario: Scenario, *, env: Environment | None = None, worker
     bar = progress(total=n_traj, desc="clauses", unit="traj", enabled=show_progress)
     job = ClauseJob(setup, reference)
 
+    # row-trajectory pairs, by the merger's arrival ids, and each id's smallest key (to map
+    # the ids to the rows of finish(), which orders them by key)
+    pair_ids: list = []
+    pair_trajs: list = []
+    id_key = np.zeros(0, np.int64)
+
     def on_result(ch: ChunkClauses) -> None:
-        merger.add(ch.indptr, ch.indices, (ch.trajectory << 32) | ch.start, ch.count, ch.stop)
+        nonlocal id_key
+        keys = (ch.trajectory << 32) | ch.start
+        ids = merger.add(ch.indptr, ch.indices, keys, ch.count, ch.stop)
+        if merger.n_rows > id_key.size:
+            id_key = np.concatenate([id_key, np.full(merger.n_rows - id_key.size,
+                                                     np.iinfo(np.int64).max, np.int64)])
+        np.minimum.at(id_key, ids, keys)
+        pair_ids.append(np.repeat(ids, np.diff(ch.traj_ptr)))
+        pair_trajs.append(ch.traj_idx)
         totals["n_starts"] += ch.n_starts
         totals["n_raw"] += ch.n_raw
         empty.extend(ch.empty)
@@ -717,6 +792,10 @@ def build_coverage(scenario: Scenario, *, env: Environment | None = None, worker
                            shape=(indptr.shape[0] - 1, n_cand))
     problem = CoverageProblem(matrix, name=getattr(scenario, "name", ""))
     scen = scenario.to_dict() if hasattr(scenario, "to_dict") else {}
+    final = np.searchsorted(key, id_key)  # arrival id -> row (keys are distinct)
+    traj_ptr, traj_idx = _row_trajectories(
+        final[np.concatenate(pair_ids)] if pair_ids else np.zeros(0, np.int64),
+        np.concatenate(pair_trajs) if pair_trajs else np.zeros(0, np.int64), key.shape[0])
     return CoverageResult(
         problem=problem, candidates=setup.candidates,
         clause_trajectory=(key >> 32).astype(np.int64),
@@ -726,4 +805,21 @@ def build_coverage(scenario: Scenario, *, env: Environment | None = None, worker
         n_trajectories=n_traj, n_starts=int(totals["n_starts"]),
         n_clauses_raw=int(totals["n_raw"]), empty_clauses=tuple(empty),
         runtime_s=time.perf_counter() - t0, scenario=scen,
+        trajectory_weight=np.array([t.weight for t in trajs], dtype=np.float64),
+        clause_traj_ptr=traj_ptr, clause_traj_idx=traj_idx,
     )
+
+
+def _row_trajectories(rows: np.ndarray, trajs: np.ndarray,
+                      n_rows: int) -> tuple[np.ndarray, np.ndarray]:
+    """CSR incidence (ptr, idx) of rows and the distinct trajectories of (row, trajectory)
+    pairs (trajectories sorted within a row)."""
+    if rows.size:
+        pairs = np.unique(np.stack([np.asarray(rows, np.int64),
+                                    np.asarray(trajs, np.int64)]), axis=1)
+        rows, trajs = pairs[0], pairs[1]
+    else:
+        rows = trajs = np.zeros(0, np.int64)
+    ptr = np.zeros(n_rows + 1, np.int64)
+    ptr[1:] = np.cumsum(np.bincount(rows, minlength=n_rows))
+    return ptr, trajs.astype(np.int64)

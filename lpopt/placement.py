@@ -28,7 +28,7 @@ from .errors import InputError
 from .missed import CoverFactorResult, find_cover_factor, landmarks_met
 from .problem import CoverageProblem
 from .provenance import meta_dict, meta_path
-from .reduce import Reduction, reduce_problem
+from .reduce import FixedColumns, Reduction, fix_columns, reduce_problem
 from .scenario import Environment, Scenario, build_environment
 from .sensors.visibility import visibility_along
 from .solvers import METHODS, Placement, solve
@@ -36,7 +36,7 @@ from .solvers import METHODS, Placement, solve
 __all__ = ["PlaceOutcome", "PreparedCover", "prepare_cover", "CoverFactorSearch",
            "coverage_for", "place_on_coverage", "placement_summary", "landmarks_met_along",
            "search_cover_factor", "write_placement_csv", "read_placement_csv",
-           "is_placement_csv", "PLACEMENT_HEADER"]
+           "is_placement_csv", "PLACEMENT_HEADER", "PLACEMENT_HEADER_FIXED"]
 
 log = logging.getLogger(__name__)
 
@@ -111,6 +111,9 @@ class PlaceOutcome:
         Before/after counts of the exact reductions.
     n_rows, n_cols : int
         Size of the problem handed to the solver (after reductions).
+    n_fixed : int
+        Installed markers counted as placed (``fixed``); ``placement.selected`` includes
+        them, while its objective and bound count only the markers added.
     """
 
     placement: Placement
@@ -119,6 +122,7 @@ class PlaceOutcome:
     reduction: dict
     n_rows: int
     n_cols: int
+    n_fixed: int = 0
 
 
 @dataclass(frozen=True)
@@ -134,6 +138,14 @@ class PreparedCover:
     cover_n: int
     n_capped: int
     problem: CoverageProblem | None = None
+    fixed: FixedColumns | None = None
+
+    def to_original(self, selected, *, reduced: bool = True) -> np.ndarray:
+        """Candidate indices of a placement of the reduced problem (``reduced=False``: of
+        ``problem``), installed markers included."""
+        sel = self.reduction.to_original(selected) if reduced \
+            else np.sort(np.asarray(selected, dtype=np.int64))
+        return sel if self.fixed is None else self.fixed.to_original(sel)
 
 
 def raw_problem(cov: CoverageResult) -> CoverageProblem:
@@ -143,18 +155,28 @@ def raw_problem(cov: CoverageResult) -> CoverageProblem:
     return dataclasses.replace(cov.problem, multiplicity=cov.clause_multiplicity)
 
 
-def prepare_cover(cov: CoverageResult, cover_n: int, *, strict: bool = False) -> PreparedCover:
-    """Cover factor n (need = min(n, |S|), or n with ``strict``) and the exact reductions."""
+def prepare_cover(cov: CoverageResult, cover_n: int, *, strict: bool = False,
+                  fixed=None) -> PreparedCover:
+    """Cover factor n (need = min(n, |S|), or n with ``strict``) and the exact reductions.
+
+    ``fixed`` (candidate indices of installed markers) are forced into the placement first
+    (:func:`lpopt.reduce.fix_columns`: cost 0, the rows they satisfy removed, their covers
+    subtracted from the others' need); the reductions then apply to what is left.
+    """
     cover_n = check_cover_n(cover_n)
     prob_n, n_capped = raw_problem(cov).with_cover(cover_n, strict=strict)
-    return PreparedCover(reduce_problem(prob_n), cover_n, int(n_capped), prob_n)
+    fx = None
+    if fixed is not None and len(fixed):
+        fx = fix_columns(prob_n, fixed)
+        prob_n = fx.problem
+    return PreparedCover(reduce_problem(prob_n), cover_n, int(n_capped), prob_n, fx)
 
 
 def place_on_coverage(cov: CoverageResult, *, cover_n: int | None = None, method: str = "highs",
                       time_limit=None,
                       seed=0, strict: bool = False, options=None,
                       prepared: PreparedCover | None = None, use_cache: bool = False,
-                      cache_dir=None) -> PlaceOutcome:
+                      cache_dir=None, fixed=None) -> PlaceOutcome:
     """Solve the placement problem of a coverage result with cover factor ``cover_n``.
 
     Parameters
@@ -172,9 +194,13 @@ def place_on_coverage(cov: CoverageResult, *, cover_n: int | None = None, method
     use_cache, cache_dir
         Re-use a cached answer of the same method on the same reduced problem
         (:func:`lpopt.cache.solve_path`), and store new answers.
+    fixed : array_like of int, optional
+        Candidate indices of markers already installed: counted as placed (cost 0) and
+        included in the placement; only the missing markers are chosen.
     """
     if prepared is None:
-        prepared = prepare_cover(cov, 1 if cover_n is None else cover_n, strict=strict)
+        prepared = prepare_cover(cov, 1 if cover_n is None else cover_n, strict=strict,
+                                 fixed=fixed)
     elif cover_n is not None and check_cover_n(cover_n) != prepared.cover_n:
         raise InputError(f"cover_n = {cover_n} but the prepared problem is for cover factor "
                          f"{prepared.cover_n}")
@@ -193,12 +219,12 @@ def place_on_coverage(cov: CoverageResult, *, cover_n: int | None = None, method
         pl = solve(target, method, time_limit=time_limit, seed=seed, options=options)
         if use_cache:
             cache.store_placement(path, pl)
-    if pl.selected is not None and not unreduced:
-        pl = dataclasses.replace(pl, selected=red.to_original(pl.selected))
-    elif pl.selected is not None:
-        pl = dataclasses.replace(pl, selected=np.sort(np.asarray(pl.selected, dtype=np.int64)))
+    if pl.selected is not None:
+        pl = dataclasses.replace(pl, selected=prepared.to_original(pl.selected,
+                                                                   reduced=not unreduced))
+    n_fixed = 0 if prepared.fixed is None else int(prepared.fixed.fixed.size)
     return PlaceOutcome(pl, prepared.cover_n, prepared.n_capped, red.counts(),
-                        target.n_rows, target.n_cols)
+                        target.n_rows, target.n_cols, n_fixed)
 
 
 def placement_summary(placement, n_rows: int, n_cols: int) -> dict:
@@ -323,27 +349,36 @@ class _NoPlacement(Exception):
 
 #: Header of a placement CSV; a file starting with it is one lpopt wrote.
 PLACEMENT_HEADER = "candidate,x_m,y_m"
+#: Header of a placement CSV with installed markers (``lpopt place --fixed``): ``fixed`` is
+#: 1 on the rows of the markers that were already there, 0 on the markers added.
+PLACEMENT_HEADER_FIXED = PLACEMENT_HEADER + ",fixed"
 
 
 def is_placement_csv(path) -> bool:
-    """Whether ``path`` is a placement CSV (its first line is :data:`PLACEMENT_HEADER`)."""
-    return first_line_is(path, PLACEMENT_HEADER)
+    """Whether ``path`` is a placement CSV (its first line is :data:`PLACEMENT_HEADER` or
+    :data:`PLACEMENT_HEADER_FIXED`)."""
+    return first_line_is(path, PLACEMENT_HEADER) or first_line_is(path, PLACEMENT_HEADER_FIXED)
 
 
-def write_placement_csv(path, candidates_xy: np.ndarray, selected, meta: dict) -> None:
+def write_placement_csv(path, candidates_xy: np.ndarray, selected, meta: dict, *,
+                        fixed=None) -> None:
     """CSV ``candidate,x_m,y_m`` and its ``.meta.json`` sidecar: both appear, or neither.
 
     ``meta`` (scenario, method, seed, status, ...) goes through
-    :func:`lpopt.provenance.meta_dict`.
+    :func:`lpopt.provenance.meta_dict`. With ``fixed`` (candidate indices of installed
+    markers, all in ``selected``) the CSV gets a fourth column ``fixed`` (1 for them, 0 for
+    the markers added).
     """
     path = Path(path)
     sel = np.asarray(selected, dtype=np.int64)
+    is_fixed = None if fixed is None else np.isin(sel, np.asarray(fixed, dtype=np.int64))
     record = json.dumps(meta_dict(**meta), indent=2, sort_keys=True, default=str)
     with atomic_files(path, meta_path(path)) as (tmp_csv, tmp_meta):
         with open(tmp_csv, "w", newline="") as fh:
-            fh.write(PLACEMENT_HEADER + "\n")
-            for j in sel:
-                fh.write(f"{int(j)},{candidates_xy[j, 0]:.6f},{candidates_xy[j, 1]:.6f}\n")
+            fh.write((PLACEMENT_HEADER if is_fixed is None else PLACEMENT_HEADER_FIXED) + "\n")
+            for r, j in enumerate(sel):
+                end = "" if is_fixed is None else f",{int(is_fixed[r])}"
+                fh.write(f"{int(j)},{candidates_xy[j, 0]:.6f},{candidates_xy[j, 1]:.6f}{end}\n")
         tmp_meta.write_text(record)
 
 
@@ -354,7 +389,10 @@ def read_placement_csv(path, *, candidates_xy: np.ndarray | None = None,
     Rules (the README's "Guarantees"): coordinates must be finite; two rows at the same
     position (within ``tolerance_m``) are refused, because one marker cannot count twice;
     with ``candidates_xy`` given and a ``candidate`` column present, every index must be an
-    integer in ``[0, n_candidates)`` whose candidate lies at the row's coordinates.
+    integer in ``[0, n_candidates)`` whose candidate lies at the row's coordinates, except
+    on rows flagged ``fixed`` (installed markers; ``lpopt place --fixed`` makes those that
+    lie on no candidate extra candidates, which another scenario does not have): their
+    coordinates are what counts.
     """
     p = Path(path)
     if not p.is_file():
@@ -383,6 +421,11 @@ def read_placement_csv(path, *, candidates_xy: np.ndarray | None = None,
     if candidates_xy is not None and "candidate" in df.columns and len(df):
         idx = df["candidate"].to_numpy()
         n = len(candidates_xy)
+        if "fixed" in df.columns:
+            flag = pd.to_numeric(df["fixed"], errors="coerce").fillna(0).to_numpy() != 0
+            idx, xy_c, line = idx[~flag], xy[~flag], np.flatnonzero(~flag) + 2
+        else:
+            xy_c, line = xy, np.arange(len(xy)) + 2
         bad = ~np.isfinite(idx.astype(float)) | (idx.astype(float) != np.round(idx.astype(float)))
         if not np.issubdtype(idx.dtype, np.number) or np.any(bad):
             raise InputError(f"placement file {path}: column candidate must hold integer "
@@ -391,13 +434,13 @@ def read_placement_csv(path, *, candidates_xy: np.ndarray | None = None,
         out = (idx < 0) | (idx >= n)
         if np.any(out):
             r = int(np.argmax(out))
-            raise InputError(f"placement file {path}: row {r + 2}: candidate {idx[r]} is not "
+            raise InputError(f"placement file {path}: row {line[r]}: candidate {idx[r]} is not "
                              f"one of this scenario's {n} candidates (0..{n - 1})")
-        off = np.hypot(*(candidates_xy[idx] - xy).T) > tolerance_m
+        off = np.hypot(*(candidates_xy[idx] - xy_c).T) > tolerance_m
         if np.any(off):
             r = int(np.argmax(off))
             c = candidates_xy[idx[r]]
-            raise InputError(f"placement file {path}: row {r + 2}: candidate {idx[r]} lies at "
-                             f"({c[0]:.3f}, {c[1]:.3f}) m, not at the row's ({xy[r, 0]:.3f}, "
-                             f"{xy[r, 1]:.3f}) m; the file was made for other candidates")
+            raise InputError(f"placement file {path}: row {line[r]}: candidate {idx[r]} lies at "
+                             f"({c[0]:.3f}, {c[1]:.3f}) m, not at the row's ({xy_c[r, 0]:.3f}, "
+                             f"{xy_c[r, 1]:.3f}) m; the file was made for other candidates")
     return xy

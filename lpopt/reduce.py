@@ -26,7 +26,7 @@ from .errors import InputError
 from .problem import CoverageProblem, readonly
 
 __all__ = ["Reduction", "reduce_problem", "merge_identical_rows", "RowMerger", "take_rows",
-           "Component", "components"]
+           "Component", "components", "FixedColumns", "fix_columns"]
 
 
 def merge_identical_rows(indptr: np.ndarray, indices: np.ndarray):
@@ -695,3 +695,72 @@ def components(problem: CoverageProblem) -> list[Component]:
         out.append(Component(sub, readonly(rows), readonly(cols)))
     out.sort(key=lambda c: (-c.problem.nnz, int(c.rows[0])))
     return out
+
+
+@dataclass(frozen=True)
+class FixedColumns:
+    """A problem with some columns forced into the placement (markers already installed).
+
+    Attributes
+    ----------
+    problem : CoverageProblem
+        The rows the fixed columns leave short, with need reduced by the covers the fixed
+        columns give, over the other columns (costs and name kept).
+    rows : (R',) int64
+        Original row of every remaining row.
+    cols : (C',) int64
+        Original column of every remaining column.
+    fixed : (F,) int64
+        The fixed columns (sorted, distinct).
+    """
+
+    problem: CoverageProblem
+    rows: np.ndarray
+    cols: np.ndarray
+    fixed: np.ndarray
+
+    def to_original(self, selected) -> np.ndarray:
+        """Columns of the original problem: ``cols[selected]`` and the fixed ones, sorted."""
+        sel = np.asarray(selected, dtype=np.int64)
+        return np.unique(np.concatenate([self.cols[sel], self.fixed]))
+
+    @property
+    def n_rows_satisfied(self) -> int:
+        """Rows with need > 0 that the fixed columns alone satisfy."""
+        return int(self._n_satisfied)
+
+
+def fix_columns(problem: CoverageProblem, fixed) -> FixedColumns:
+    """Force ``fixed`` columns into every placement: cost 0, need and rows reduced.
+
+    A row's need drops by the number of fixed columns covering it; rows left with need 0
+    (satisfied already) are removed and so are the fixed columns. A placement of the
+    result plus the fixed columns is feasible for ``problem`` exactly when the result's
+    placement is feasible for the result (:meth:`FixedColumns.to_original`), and the cost
+    of the added columns is the result's objective.
+
+    >>> fx = fix_columns(CoverageProblem([[1, 1, 0], [0, 1, 1], [0, 0, 1]]), [0])
+    >>> fx.rows.tolist(), fx.cols.tolist(), fx.to_original([1]).tolist()
+    ([1, 2], [1, 2], [0, 2])
+    """
+    fixed = np.unique(np.asarray(fixed, dtype=np.int64).reshape(-1))
+    if fixed.size and (fixed[0] < 0 or fixed[-1] >= problem.n_cols):
+        raise InputError(f"fixed columns must lie in [0, {problem.n_cols}), got "
+                         f"{fixed[0]}..{fixed[-1]}")
+    chosen = np.zeros(problem.n_cols, np.int64)
+    chosen[fixed] = 1
+    indptr = problem.matrix.indptr
+    row_of = np.repeat(np.arange(problem.n_rows), np.diff(indptr))
+    cover = np.bincount(row_of, weights=chosen[problem.matrix.indices],
+                        minlength=problem.n_rows).astype(np.int64)
+    need = problem.need - cover
+    rows = np.flatnonzero(need > 0)
+    cols = np.flatnonzero(chosen == 0)
+    sub = problem.matrix[rows][:, cols]
+    mult = None if problem.multiplicity is None else problem.multiplicity[rows]
+    out = CoverageProblem(sub, np.maximum(need[rows], 0), problem.costs[cols],
+                          name=problem.name, multiplicity=mult)
+    fx = FixedColumns(out, readonly(rows.astype(np.int64)), readonly(cols.astype(np.int64)),
+                      readonly(fixed))
+    object.__setattr__(fx, "_n_satisfied", int(((problem.need > 0) & (need <= 0)).sum()))
+    return fx

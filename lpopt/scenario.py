@@ -27,6 +27,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import json
+import logging
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -35,6 +36,7 @@ from types import MappingProxyType
 from typing import Any, Mapping
 
 import numpy as np
+import shapely
 import yaml
 
 from .checks import check_memory
@@ -58,18 +60,27 @@ from .geometry import (
     room_trajectories,
     straight_trajectories,
 )
-from .geometry.candidates import grid_spacing
+from .geometry.candidates import (
+    grid_spacing,
+    merge_points,
+    read_allowed_areas,
+    read_points_csv,
+)
 from .geometry.generate import generate_plan
 from .geometry.rmf import WALL_THICKNESS_M, load_rmf_building
 from .geometry.trajectories import (
     check_in_free_space,
     lane_trajectories,
     room_reachability,
+    waypoint_trajectories,
 )
+
+log = logging.getLogger(__name__)
 
 __all__ = ["FloorplanConfig", "TrajectoriesConfig", "Scenario", "Environment", "load_scenario",
            "list_scenarios", "build_environment", "load_floorplan", "make_trajectories",
-           "unreachable_rooms", "with_sensors", "scenario_input_files"]
+           "unreachable_rooms", "with_sensors", "scenario_input_files", "CandidatesConfig",
+           "ZoneConfig", "make_candidates", "zone_regions", "xi_along"]
 
 
 @dataclass(frozen=True)
@@ -138,15 +149,27 @@ class TrajectoriesConfig(_Section):
 
     SECTION = "trajectories"
     kind: str = _f("auto", "straight (corridor), rooms (random room-to-room), lanes "
-                   "(waypoint to waypoint along an rmf_building level's lanes), csv, or auto: "
+                   "(waypoint to waypoint along an rmf_building level's lanes), csv (sampled "
+                   "states), waypoints (a CSV of trajectory,x_m,y_m[,t_s][,weight]: waypoints "
+                   "or logged odometry, smoothed into unicycle paths), or auto: "
                    "straight for a corridor plan, rooms for any other plan",
                    "scenario choice; auto keeps every default path inside the building",
-                   choices=("auto", "straight", "rooms", "lanes", "csv"))
+                   choices=("auto", "straight", "rooms", "lanes", "csv", "waypoints"))
     count: int = _f(100, "number of trajectories (straight: even)", "seed Sec. IV: 100 in the "
                     "corridor, 1000 in the building", lo=0)
     seed: int = _f(0, "seed of the room pairs and start/end points (lanes: of the order of "
                    "the waypoint pairs)", "scenario choice", lo=0)
-    path: str = _f("", "CSV file (kind = csv), relative to the TOML file", "scenario choice")
+    path: str = _f("", "CSV file (kind = csv or waypoints), relative to the TOML file",
+                   "scenario choice")
+    weight: float = _f(1.0, "weight of every trajectory of this section (a CSV's weight "
+                       "column overrides it per trajectory); the budget mode maximises the "
+                       "satisfied clause weight", "chosen: all paths equally important",
+                       lo=0.0, lo_open=True)
+    jitter_m: float = _f(0.0, "waypoints: standard deviation of a seeded sideways offset of "
+                         "each copy of a path (clipped at 2 sigma) [m]",
+                         "chosen: 0, paths as drawn", lo=0.0)
+    copies: int = _f(1, "waypoints: trajectories made from each path of the file (with "
+                     "jitter_m: spread across the corridor)", "chosen", lo=1)
     clearance_m: float = _f(0.3, "smallest distance of every sample from every wall [m]",
                             "half the walker width", lo=0.0)
     max_turn_rate_deg_s: float = _f(60.0, "bound on |omega| [deg/s]",
@@ -162,8 +185,8 @@ class TrajectoriesConfig(_Section):
         super().__post_init__()
         if not isinstance(self.path, str):
             raise InputError(f"[trajectories] path must be a string, got {self.path!r}")
-        if self.kind == "csv" and not self.path:
-            raise InputError("[trajectories] path is required when kind = 'csv'")
+        if self.kind in ("csv", "waypoints") and not self.path:
+            raise InputError(f"[trajectories] path is required when kind = {self.kind!r}")
         if self.kind == "straight" and (self.count < 2 or self.count % 2):
             raise InputError(f"[trajectories] count must be even and >= 2 for kind = "
                              f"'straight', got {self.count}")
@@ -176,13 +199,97 @@ class TrajectoriesConfig(_Section):
         return math.radians(self.max_turn_rate_deg_s)
 
 
+@dataclass(frozen=True)
+class CandidatesConfig(_Section):
+    """``[candidates]``: where markers may go, and the markers already installed.
+
+    ``kind = "grid"`` is the automatic lattice (docs/model.md, "Candidates"); ``"file"``
+    takes the candidates from ``path`` only: a CSV of positions (columns ``x_m, y_m``) or
+    a GeoJSON file of allowed-area polygons (the lattice points inside them); ``"grid+file"``
+    adds a CSV's positions to the lattice. CSV positions must lie in the free space (the
+    wall margin is not imposed on them: the user chose them). ``fixed_path`` (``lpopt place
+    --fixed``) is a CSV of installed markers (``x_m, y_m``): each becomes a candidate (the
+    same one as a candidate within 1 mm) and is counted as placed.
+    """
+
+    SECTION = "candidates"
+    kind: str = _f("grid", "grid (automatic lattice), file (only the positions or allowed "
+                   "areas of path) or grid+file (lattice plus the CSV positions of path)",
+                   "docs/model.md, Candidates", choices=("grid", "file", "grid+file"))
+    path: str = _f("", "candidate CSV (x_m,y_m) or allowed-area GeoJSON (.geojson/.json), "
+                   "relative to the TOML file", "scenario choice")
+    fixed_path: str = _f("", "CSV (x_m,y_m) of markers already installed: cost 0, always "
+                         "placed; lpopt place --fixed sets it", "scenario choice")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for key in ("path", "fixed_path"):
+            if not isinstance(getattr(self, key), str):
+                raise InputError(f"[candidates] {key} must be a string, got "
+                                 f"{getattr(self, key)!r}")
+        if self.kind != "grid" and not self.path:
+            raise InputError(f"[candidates] path is required when kind = {self.kind!r}")
+        if self.kind == "grid+file" and _is_geojson(self.path):
+            raise InputError(f"[candidates] kind = 'grid+file' adds CSV positions to the grid; "
+                             f"allowed-area polygons ({self.path}) restrict it: use kind = "
+                             f"'file'")
+
+
+def _is_geojson(path: str) -> bool:
+    return Path(path).suffix.lower() in (".geojson", ".json")
+
+
+@dataclass(frozen=True)
+class ZoneConfig(_Section):
+    """One ``[[zones]]`` entry: a bound xi for a room or polygon (the seed's xi(p)).
+
+    Exactly one of ``room`` (a room name of the plan) and ``polygon`` (a list of
+    ``[x, y]`` vertices) is given, and ``xi_m``. Where zones overlap the smallest xi_m holds;
+    outside every zone ``[placement] xi_m`` holds.
+    """
+
+    SECTION = "zones"
+    room: str = _f("", "[[zones]] (array of tables): room name the bound applies in",
+                   "scenario choice")
+    polygon: tuple = _f((), "[[zones]]: polygon [[x, y], ...] the bound applies in [m]",
+                        "scenario choice")
+    xi_m: float = _f(PlacementConfig().xi_m, "[[zones]]: the bound on f(P) in the zone "
+                     "(required) [m]", "scenario choice", lo=0.0, lo_open=True)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not isinstance(self.room, str):
+            raise InputError(f"[[zones]] room must be a string, got {self.room!r}")
+        try:
+            pts = tuple((float(p[0]), float(p[1])) for p in self.polygon)
+            if any(len(p) != 2 for p in self.polygon):
+                raise ValueError
+        except (TypeError, ValueError, IndexError):
+            raise InputError(f"[[zones]] polygon must be a list of [x, y] pairs, got "
+                             f"{self.polygon!r}") from None
+        if not all(math.isfinite(v) for p in pts for v in p):
+            raise InputError(f"[[zones]] polygon vertices must be finite, got {self.polygon!r}")
+        object.__setattr__(self, "polygon", pts)
+        if bool(self.room) == bool(pts):
+            raise InputError("[[zones]] each zone needs exactly one of room and polygon")
+        if pts:
+            poly = shapely.Polygon(pts) if len(pts) >= 3 else None
+            if poly is None or not poly.is_valid or poly.area <= 0:
+                raise InputError(f"[[zones]] polygon {list(map(list, pts))} is not a valid "
+                                 f"polygon with area (at least 3 vertices, no "
+                                 f"self-intersection)")
+
+
 _SECTION_TYPES: dict[str, type] = {
     "floorplan": FloorplanConfig, "trajectories": TrajectoriesConfig, "robot": RobotConfig,
     "noise": NoiseConfig, "camera": CameraConfig, "rgbd": RgbdConfig, "placement": PlacementConfig,
+    "candidates": CandidatesConfig,
 }
 _TOP_KEYS = ("name", "description")
-#: Every scenario section by its TOML name (read-only view for ``lpopt scenarios --defaults``).
-SECTION_TYPES = MappingProxyType(_SECTION_TYPES)
+_ZONES = "zones"
+#: Every scenario section by its TOML name, ``[[zones]]`` last (read-only view for
+#: ``lpopt scenarios --defaults``).
+SECTION_TYPES = MappingProxyType({**_SECTION_TYPES, _ZONES: ZoneConfig})
 
 
 @dataclass(frozen=True)
@@ -208,12 +315,18 @@ class Scenario:
     rgbd: RgbdConfig = field(default_factory=RgbdConfig)
     placement: PlacementConfig = field(default_factory=PlacementConfig)
     description: str = ""
+    candidates: CandidatesConfig = field(default_factory=CandidatesConfig)
+    zones: tuple = ()
 
     def __post_init__(self) -> None:
         for sec, cls in _SECTION_TYPES.items():
             if not isinstance(getattr(self, sec), cls):
                 raise InputError(f"scenario section {sec!r} must be a {cls.__name__}, got "
                                  f"{type(getattr(self, sec)).__name__}")
+        zones = tuple(self.zones)
+        if not all(isinstance(z, ZoneConfig) for z in zones):
+            raise InputError("scenario zones must be ZoneConfig entries")
+        object.__setattr__(self, "zones", zones)
         if self.trajectories.kind == "auto":  # resolved here, so to_dict() is explicit
             kind = "straight" if self.floorplan.kind == "corridor" else "rooms"
             object.__setattr__(self, "trajectories",
@@ -225,6 +338,8 @@ class Scenario:
                                "source": self.source}
         for sec in _SECTION_TYPES:
             out[sec] = dataclasses.asdict(getattr(self, sec))
+        out[_ZONES] = [{k: (list(map(list, v)) if k == "polygon" else v)
+                        for k, v in dataclasses.asdict(z).items()} for z in self.zones]
         return out
 
     def replace(self, **overrides) -> "Scenario":
@@ -238,6 +353,9 @@ class Scenario:
         for key, value in overrides.items():
             if key in ("name", "description"):
                 changes[key] = str(value)
+            elif key == _ZONES:
+                changes[key] = tuple(z if isinstance(z, ZoneConfig)
+                                     else section_from_mapping(ZoneConfig, z) for z in value)
             elif key in _SECTION_TYPES:
                 cls = _SECTION_TYPES[key]
                 if isinstance(value, cls):
@@ -250,7 +368,7 @@ class Scenario:
                                      f"mapping, got {type(value).__name__}")
             else:
                 raise InputError(f"Scenario.replace: unknown section {key!r}; allowed: "
-                                 f"{sorted(_SECTION_TYPES) + list(_TOP_KEYS)}")
+                                 f"{sorted(_SECTION_TYPES) + [_ZONES] + list(_TOP_KEYS)}")
         return dataclasses.replace(self, **changes)
 
 
@@ -337,22 +455,37 @@ def scenario_from_mapping(data: Mapping[str, Any], *, source: str, base_dir: Pat
         elif key in _TOP_KEYS:
             if not isinstance(value, str):
                 raise InputError(f"{where}: {key} must be a string, got {value!r}")
+        elif key == _ZONES:
+            if not isinstance(value, list) or not all(isinstance(z, Mapping) for z in value):
+                raise InputError(f"{where}: zones must be an array of tables ([[zones]]), got "
+                                 f"{value!r}")
         else:
             raise InputError(f"{where}: unknown key or section {key!r}; allowed: "
-                             f"{list(_TOP_KEYS) + list(_SECTION_TYPES)}")
+                             f"{list(_TOP_KEYS) + list(_SECTION_TYPES) + [_ZONES]}")
     sections = {}
     for sec, cls in _SECTION_TYPES.items():
         table = dict(data.get(sec, {}))
-        if sec in ("floorplan", "trajectories") and isinstance(table.get("path"), str):
-            table["path"] = _resolve(table["path"], base_dir, builtin)
+        for key in ("path", "fixed_path"):
+            if isinstance(table.get(key), str):
+                table[key] = _resolve(table[key], base_dir, builtin)
         try:
             sections[sec] = section_from_mapping(cls, table)
         except InputError as exc:
             raise InputError(f"{where}: {exc}") from None
         except TypeError as exc:  # wrong types that the dataclass itself rejects
             raise InputError(f"{where}: [{sec}] {exc}") from None
+    zones = []
+    for i, table in enumerate(data.get(_ZONES, [])):
+        if "xi_m" not in table:
+            raise InputError(f"{where}: [[zones]] entry {i + 1}: xi_m is required")
+        try:
+            zones.append(section_from_mapping(ZoneConfig, table))
+        except InputError as exc:
+            raise InputError(f"{where}: [[zones]] entry {i + 1}: {exc}") from None
+        except TypeError as exc:
+            raise InputError(f"{where}: [[zones]] entry {i + 1}: {exc}") from None
     return Scenario(name=data.get("name", default_name), source=source,
-                    description=data.get("description", ""), **sections)
+                    description=data.get("description", ""), zones=tuple(zones), **sections)
 
 
 @dataclass(frozen=True, eq=False)
@@ -366,6 +499,13 @@ class Environment:
     candidates : np.ndarray, shape (C, 2)
         Candidate landmark locations [m] (read-only).
     trajectories : tuple of Trajectory
+    unreachable_rooms : tuple of str
+    fixed_candidates : np.ndarray of int64, shape (F,)
+        Candidate indices of the installed markers (``[candidates] fixed_path``), in file
+        order (read-only).
+    n_fixed_new : int
+        How many of them lie on no other candidate and were appended as candidates (the
+        last ``n_fixed_new`` rows of ``candidates``).
     """
 
     scenario: Scenario
@@ -373,6 +513,8 @@ class Environment:
     candidates: np.ndarray
     trajectories: tuple
     unreachable_rooms: tuple = ()
+    fixed_candidates: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    n_fixed_new: int = 0
 
     @property
     def n_candidates(self) -> int:
@@ -446,8 +588,16 @@ def make_trajectories(plan, cfg: TrajectoriesConfig, robot: RobotConfig) -> tupl
                                   speed_mps=robot.speed_mps, ts_s=robot.ts_s,
                                   clearance_m=cfg.clearance_m,
                                   max_turn_rate_radps=cfg.max_turn_rate_radps)
+    elif kind == "waypoints":
+        trajs = waypoint_trajectories(cfg.path, speed_mps=robot.speed_mps, ts_s=robot.ts_s,
+                                      max_turn_rate_radps=cfg.max_turn_rate_radps,
+                                      jitter_m=cfg.jitter_m, copies=cfg.copies, seed=cfg.seed,
+                                      default_weight=cfg.weight, plan=plan)
     else:
-        trajs = load_trajectories_csv(cfg.path, ts_s=robot.ts_s, plan=plan)
+        trajs = load_trajectories_csv(cfg.path, ts_s=robot.ts_s, plan=plan,
+                                      default_weight=cfg.weight)
+    if kind not in ("csv", "waypoints") and cfg.weight != 1.0:
+        trajs = tuple(dataclasses.replace(t, weight=cfg.weight) for t in trajs)
     check_in_free_space(plan, trajs, where=f"[trajectories] kind = {kind!r}")
     return trajs
 
@@ -511,15 +661,50 @@ def environment_memory(scenario: Scenario, plan) -> list[tuple[str, float]]:
     return parts
 
 
+def make_candidates(plan, scenario: Scenario) -> tuple[np.ndarray, np.ndarray, int]:
+    """Candidate positions (C, 2) [m], the candidate index of every installed marker and
+    how many installed markers were appended as new candidates.
+
+    ``[candidates] kind`` chooses the lattice, the file's positions or allowed areas, or
+    both (:class:`CandidatesConfig`); the markers of ``fixed_path`` are then added, each one
+    identified with a candidate within 1 mm where there is one (appended otherwise).
+    """
+    cfg, pl = scenario.candidates, scenario.placement
+    allowed = None
+    if cfg.kind == "file" and _is_geojson(cfg.path):
+        allowed = read_allowed_areas(cfg.path)
+    if cfg.kind == "grid" or allowed is not None or cfg.kind == "grid+file":
+        cands = candidate_grid(plan, scenario.camera, grid=pl.grid,
+                               wall_margin_m=pl.wall_margin_m, allowed=allowed)
+    else:
+        cands = np.zeros((0, 2))
+    if cfg.kind != "grid" and allowed is None:
+        cands, _ = merge_points(cands, read_points_csv(cfg.path, plan))
+    fixed = np.zeros(0, np.int64)
+    n_new = 0
+    if cfg.fixed_path:
+        marks = read_points_csv(cfg.fixed_path, plan, what="fixed-marker CSV")
+        n_before = len(cands)
+        cands, fixed = merge_points(cands, marks)
+        n_new = len(cands) - n_before
+        log.info("%d installed marker(s): %d on candidates, %d added as candidates",
+                 len(fixed), int(np.count_nonzero(fixed < n_before)), len(cands) - n_before)
+    if allowed is not None and not len(cands):
+        raise InputError(f"[candidates] path {cfg.path!r}: no candidate lattice point lies in "
+                         f"its allowed areas and the placeable area")
+    cands = np.ascontiguousarray(cands, dtype=np.float64)
+    cands.setflags(write=False)
+    fixed.setflags(write=False)
+    return cands, fixed, n_new
+
+
 def _build_arrays(scenario: Scenario) -> tuple:
 
     plan = load_floorplan(scenario.floorplan)
     check_memory(environment_memory(scenario, plan), f"scenario {scenario.name!r}")
-    cands = candidate_grid(plan, scenario.camera, grid=scenario.placement.grid,
-                           wall_margin_m=scenario.placement.wall_margin_m)
-    cands.setflags(write=False)
+    cands, fixed, n_new = make_candidates(plan, scenario)
     trajs = tuple(make_trajectories(plan, scenario.trajectories, scenario.robot))
-    return plan, cands, trajs, unreachable_rooms(plan, scenario.trajectories)
+    return plan, cands, trajs, unreachable_rooms(plan, scenario.trajectories), (fixed, n_new)
 
 
 def build_environment(scenario: Scenario | str | Path) -> Environment:
@@ -540,15 +725,15 @@ def build_environment(scenario: Scenario | str | Path) -> Environment:
         if len(_CACHE) >= _CACHE_SIZE:
             _CACHE.pop(next(iter(_CACHE)))
         _CACHE[key] = _build_arrays(scenario)
-    plan, cands, trajs, unreachable = _CACHE[key]
+    plan, cands, trajs, unreachable, (fixed, n_new) = _CACHE[key]
     return Environment(scenario=scenario, plan=plan, candidates=cands, trajectories=trajs,
-                       unreachable_rooms=unreachable)
+                       unreachable_rooms=unreachable, fixed_candidates=fixed, n_fixed_new=n_new)
 
 
 def _env_key(scenario: Scenario) -> dict:
     """The parameters the environment depends on (sensor noise and xi do not matter)."""
     d = scenario.to_dict()
-    return {k: d[k] for k in ("floorplan", "trajectories", "robot", "camera")} | \
+    return {k: d[k] for k in ("floorplan", "trajectories", "robot", "camera", "candidates")} | \
         {"placement": {k: d["placement"][k] for k in ("grid", "wall_margin_m")}}
 
 
@@ -570,8 +755,9 @@ def scenario_input_files(scenario: Scenario) -> list[Path]:
     source = Path(str(params.get("source") or ""))
     if source.suffix.lower() == ".toml":
         files.append(source)
-    for sec in ("floorplan", "trajectories"):
-        path = (params.get(sec) or {}).get("path")
+    for sec, key in (("floorplan", "path"), ("trajectories", "path"), ("candidates", "path"),
+                     ("candidates", "fixed_path")):
+        path = (params.get(sec) or {}).get(key)
         if path:
             files.append(Path(path))
     for f in list(files):
@@ -583,3 +769,50 @@ def scenario_input_files(scenario: Scenario) -> list[Path]:
             if isinstance(image, str):
                 files.append(f.parent / image)
     return files
+
+
+def zone_regions(scenario: Scenario, plan) -> tuple:
+    """The ``[[zones]]`` of ``scenario`` on ``plan``: ``((region, xi_m), ...)``.
+
+    A zone named by ``room`` takes that room's polygon; an unknown room name is an
+    InputError listing the plan's rooms.
+    """
+    out = []
+    names = {r.name: r for r in plan.rooms}
+    for i, z in enumerate(scenario.zones):
+        if z.room:
+            if z.room not in names:
+                known = ", ".join(sorted(names)[:20]) or "none"
+                raise InputError(f"[[zones]] entry {i + 1}: room {z.room!r} is not a room of "
+                                 f"{plan.name!r} (rooms: {known})")
+            region = names[z.room].polygon
+        else:
+            region = shapely.Polygon(z.polygon)
+        shapely.prepare(region)
+        out.append((region, float(z.xi_m)))
+    return tuple(out)
+
+
+def xi_along(regions, xi_m: float, xy) -> np.ndarray:
+    """The bound at every point: the smallest xi_m of the zones containing it, else ``xi_m``.
+
+    Parameters
+    ----------
+    regions : tuple of (shapely geometry, float)
+        From :func:`zone_regions` (empty: ``xi_m`` everywhere).
+    xi_m : float
+        ``[placement] xi_m`` [m].
+    xy : array_like, shape (K, 2)
+        Positions [m] (a zone's boundary counts as inside).
+
+    Returns
+    -------
+    np.ndarray, shape (K,)
+        Bound per point [m].
+    """
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    xi = np.full(xy.shape[0], float(xi_m))
+    for region, z in regions:
+        inside = shapely.intersects_xy(region, xy[:, 0], xy[:, 1])
+        xi[inside] = np.minimum(xi[inside], z)
+    return xi

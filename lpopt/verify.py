@@ -23,7 +23,7 @@ from . import _kernels
 from ._io import progress
 from .checks import check_probability
 from .errors import InputError
-from .scenario import Environment, Scenario, build_environment
+from .scenario import Environment, Scenario, build_environment, xi_along, zone_regions
 from .sensors.ekf import reset_covariances, trajectory_states
 from .sensors.linearise import linearise
 from .sensors.models import camera_rows
@@ -77,8 +77,9 @@ class VerifyResult:
 
     @property
     def n_violating(self) -> int:
-        """Trajectories whose f(P) exceeds xi with every detection made."""
-        return int(sum(t.max_uncertainty_m > self.xi_m for t in self.trajectories))
+        """Trajectories whose f(P) exceeds xi (at some step, that step's bound: ``[[zones]]``)
+        with every detection made."""
+        return int(sum(t.first_violation is not None for t in self.trajectories))
 
     @property
     def violation_rate(self) -> float | None:
@@ -192,6 +193,7 @@ def verify_placement(scenario: Scenario, landmarks_xy, *, env: Environment | Non
     use_walls = bool(scenario.rgbd.enabled)
     rng = np.random.default_rng(seed)
     xi = float(scenario.placement.xi_m)
+    zones = zone_regions(scenario, env.plan)
     checks = []
     vis_all, offsets = visibility_along(env.trajectories, lm, env.plan.walls, scenario.camera)
     for i, traj in enumerate(progress(env.trajectories, desc="verify", unit="traj",
@@ -199,17 +201,18 @@ def verify_placement(scenario: Scenario, landmarks_xy, *, env: Environment | Non
         vis = sp.csr_matrix(vis_all[offsets[i]:offsets[i + 1]], dtype=bool)
         prop = _Propagation(scenario, traj, lm, vis, walls if use_walls else None)
         f_all = prop.trace()
+        xi_k = xi_along(zones, xi, prop.states[:, :2])  # the clause generator's per-step bound
         rate = None
         if runs > 0:
             bad = 0
             for _ in range(runs):
                 hit = rng.random(prop.n_encounters) >= miss_prob
                 f = prop.trace(hit[prop.encounter])
-                bad += bool(np.max(f) > xi)
+                bad += bool(np.any(f > xi_k))
             rate = bad / runs
         checks.append(TrajectoryCheck(float(np.max(f_all)), int(np.unique(prop.landmarks).size),
                                       prop.n_encounters, rate,
-                                      _first_violation(f_all, xi, prop.states, traj.ts_s)))
+                                      _first_violation(f_all, xi_k, prop.states, traj.ts_s)))
     return VerifyResult(tuple(checks), xi, float(miss_prob), int(runs),
                         seed if isinstance(seed, (int, type(None))) else None,
                         time.perf_counter() - t0)
@@ -236,14 +239,16 @@ class _Propagation:
         return _trace(self.lin, self.P0, self.K, self.steps, self.H, self.var, keep)
 
 
-def _first_violation(f_all: np.ndarray, xi: float, states: np.ndarray, ts_s: float):
+def _first_violation(f_all: np.ndarray, xi, states: np.ndarray, ts_s: float):
+    """The first step with f(P) above the bound ``xi`` (a number or one per step)."""
+    xi = np.broadcast_to(np.asarray(xi, dtype=float), f_all.shape)
     over = np.flatnonzero(f_all > xi)
     if not over.size:
         return None
     k = int(over[0])
     return {"step": k, "t_s": k * float(ts_s), "x_m": float(states[k, 0]),
             "y_m": float(states[k, 1]), "theta_deg": float(np.degrees(states[k, 2])),
-            "uncertainty_m": float(f_all[k])}
+            "uncertainty_m": float(f_all[k]), "xi_m": float(xi[k])}
 
 
 @dataclass(frozen=True)
@@ -313,10 +318,11 @@ def trace_trajectory(scenario: Scenario, landmarks_xy, trajectory: int, *,
                         walls if scenario.rgbd.enabled else None)
     f_all = prop.trace()
     xi = float(scenario.placement.xi_m)
+    xi_k = xi_along(zone_regions(scenario, env.plan), xi, prop.states[:, :2])  # [[zones]]
     order = np.argsort(prop.steps, kind="stable")
     return Trace(int(trajectory), np.arange(prop.K) * float(traj.ts_s), f_all,
                  np.asarray(traj.xy, dtype=float), prop.steps[order], prop.landmarks[order], xi,
-                 _first_violation(f_all, xi, prop.states, traj.ts_s))
+                 _first_violation(f_all, xi_k, prop.states, traj.ts_s))
 
 
 # Sections of a scenario that must agree between the scenario a placement was made for and
@@ -361,6 +367,9 @@ def scenario_mismatch(made_for: dict, scenario) -> str | None:
     here = scenario.to_dict()
     if made_for.get("name") != here["name"]:
         return (f"it was made for scenario {made_for.get('name')!r}, not {here['name']!r}")
+    if (made_for.get("zones") or []) != (here.get("zones") or []):
+        return (f"bound differs: [[zones]] are {made_for.get('zones') or []!r} in the "
+                f"placement, {here.get('zones') or []!r} here")
     for section in _MUST_MATCH:
         a = _comparable(section, made_for.get(section) or {})
         b = _comparable(section, here[section])

@@ -31,7 +31,7 @@ def _numpy_trace(F, Q, ptr, H, var, P0, start, xi2):
             G = np.linalg.solve(S, Hk @ P).T
             A = np.eye(5) - G @ Hk
             P = A @ P @ A.T + G @ R @ G.T
-        if np.max(np.linalg.eigvalsh(P[:2, :2])) > xi2:
+        if np.max(np.linalg.eigvalsh(P[:2, :2])) > np.broadcast_to(xi2, F.shape[:1])[k]:
             return k
     return -1
 
@@ -49,12 +49,34 @@ def test_violation_steps_equal_per_start_numpy(seed):
     lam = _kernels.covariance_trace(F, Q, ptr, H, var, P0[0], np.zeros(K + 1, np.int64),
                                     np.zeros((0, 5)), np.zeros(0)) ** 2
     xi2 = float(np.quantile(lam[1:], 0.9))
-    starts, stops = _kernels.violation_steps(F, Q, ptr, H, var, P0, is_start, xi2)
+    starts, stops = _kernels.violation_steps(F, Q, ptr, H, var, P0, is_start, np.full(K, xi2))
     np.testing.assert_array_equal(starts, np.flatnonzero(is_start))
     expected = [_numpy_trace(F, Q, ptr, H, var, P0[q], q, xi2) for q in starts]
     assert list(stops) == expected
     # not vacuous: some starts violate the bound and some reach the end first
     assert (stops >= 0).any() and (stops == -1).any()
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_violation_steps_per_step_bound_equal_numpy(seed):
+    """A bound that changes along the trajectory (``[[zones]]``): the same first steps."""
+    rng = np.random.default_rng(100 + seed)
+    K = 120
+    F, Q, ptr, H, var = _random_system(rng, K)
+    A = 0.1 * rng.standard_normal((5, 5))
+    P0 = np.tile(A @ A.T + 0.01 * np.eye(5), (K, 1, 1))
+    is_start = rng.random(K) < 0.6
+    is_start[0] = True
+    lam = _kernels.covariance_trace(F, Q, ptr, H, var, P0[0], np.zeros(K + 1, np.int64),
+                                    np.zeros((0, 5)), np.zeros(0)) ** 2
+    lo, hi = np.quantile(lam[1:], [0.5, 0.95])
+    xi2 = np.where((np.arange(K) // 15) % 2 == 0, lo, hi)  # alternating tight and loose
+    starts, stops = _kernels.violation_steps(F, Q, ptr, H, var, P0, is_start, xi2)
+    expected = [_numpy_trace(F, Q, ptr, H, var, P0[q], q, xi2) for q in starts]
+    assert list(stops) == expected
+    # the per-step bound matters: the constant loose bound gives other first steps
+    _, loose = _kernels.violation_steps(F, Q, ptr, H, var, P0, is_start, np.full(K, hi))
+    assert list(loose) != list(stops)
 
 
 def test_covariance_trace_matches_numpy_with_extra_rows():

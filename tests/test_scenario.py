@@ -47,7 +47,7 @@ def test_corridor_builtin_defaults():
     d = s.to_dict()
     assert json.loads(json.dumps(d)) == d
     assert set(d) == {"name", "description", "source", "floorplan", "trajectories", "robot",
-                      "noise", "camera", "rgbd", "placement"}
+                      "noise", "camera", "rgbd", "placement", "candidates", "zones"}
     assert d["camera"]["far_m"] == 1.7
 
 

@@ -28,8 +28,8 @@ LAYERS = [
     ("sensors", ["lpopt.sensors.*"]),
     ("clauses", ["lpopt._kernels", "lpopt.coverage", "lpopt.cache"]),
     ("analysis", ["lpopt.missed", "lpopt.verify"]),
-    ("facade", ["lpopt.placement"]),
-    ("outputs", ["lpopt.plotting", "lpopt.tables", "lpopt.markers"]),
+    ("facade", ["lpopt.placement", "lpopt.budget"]),
+    ("outputs", ["lpopt.plotting", "lpopt.tables", "lpopt.markers", "lpopt.pareto_figure"]),
     ("cli", ["lpopt.cli.*", "lpopt.__main__"]),
 ]
 

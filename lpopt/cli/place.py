@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
+import importlib
 import time
+from pathlib import Path
 
 import click
 
 from .._io import guard_output, set_quiet
+from ..budget import place_budget
 from ..coverage import build_coverage
 from ..errors import InputError
 from ..placement import (
@@ -19,11 +23,13 @@ from ..placement import (
 )
 from ..problem_io import is_coverage_file
 from ..scenario import (
+    build_environment,
     load_scenario,
     scenario_input_files,
     with_sensors,
 )
 from ..solvers import METHODS
+from ..solvers.budget import BUDGET_METHODS
 from . import EXIT_NO_PLACEMENT, EXIT_NO_SAFE_COVER, emit_json, main
 from ._options import method_option, scheduler_option, time_limit_option, workers_option
 
@@ -89,13 +95,23 @@ def coverage_cmd(scenario, rgbd, out, workers, scheduler, reference, force, as_j
               show_default=True, help="Required success probability nu_d (with --miss-prob).")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False),
               help="Placement CSV to write (candidate,x_m,y_m).")
+@click.option("--fixed", "fixed_csv", type=click.Path(dir_okay=False), default=None,
+              help="CSV (x_m,y_m) of markers already installed: counted as placed at no cost, "
+                   "only the missing ones are added; the output flags them (column fixed).")
+@click.option("--budget", type=click.IntRange(min=0), default=None,
+              help="Place at most K markers (besides --fixed ones) that satisfy the most "
+                   "clause weight, instead of covering every clause (methods highs, greedy).")
+@click.option("--pareto", "pareto_csv", type=click.Path(dir_okay=False), default=None,
+              help="Also write the curve of markers against the fraction of trajectories "
+                   "within xi for K = 0..--budget (default: up to the minimum cover) as CSV, "
+                   "and its figure next to it (.png).")
 @workers_option(1)
 @scheduler_option()
 @click.option("--no-cache", is_flag=True, help="Rebuild the coverage matrix.")
 @_FORCE
 @_JSON
 def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, miss_prob, confidence, out,
-              workers, scheduler, no_cache, force, as_json):
+              fixed_csv, budget, pareto_csv, workers, scheduler, no_cache, force, as_json):
     """Place landmarks for SCENARIO and write them as CSV.
 
     Exit code 0 with a placement, 1 when the solver returns none, 4 when --miss-prob finds
@@ -104,12 +120,47 @@ def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, miss_prob, conf
     set_quiet(as_json)
     if method not in METHODS:  # before the (possibly long) clause generation
         raise InputError(f"--method: must be one of {', '.join(METHODS)}; got {method!r}")
+    if (budget is not None or pareto_csv is not None) and method not in BUDGET_METHODS:
+        raise InputError(f"--method: the budget mode (--budget, --pareto) supports "
+                         f"{', '.join(BUDGET_METHODS)}; got {method!r}")
+    if miss_prob is not None and (budget is not None or pareto_csv is not None):
+        raise InputError("--miss-prob searches a cover factor for a full cover; it cannot be "
+                         "combined with --budget or --pareto")
     t0 = time.perf_counter()
     scen = _scenario(scenario, rgbd)
-    guard_output(out, suffixes=(".csv",), inputs=scenario_input_files(scen),
-                 same_kind=is_placement_csv, force=force)
-    cov = coverage_for(scen, workers=workers, scheduler=scheduler, use_cache=not no_cache,
-                       show_progress=not as_json)
+    if fixed_csv is not None:
+        if not Path(fixed_csv).is_file():
+            raise InputError(f"--fixed {fixed_csv}: no such file")
+        scen = dataclasses.replace(scen, candidates=dataclasses.replace(
+            scen.candidates, fixed_path=str(Path(fixed_csv).resolve())))
+    inputs = scenario_input_files(scen)
+    guard_output(out, suffixes=(".csv",), inputs=inputs, same_kind=is_placement_csv,
+                 force=force)
+    pareto = None
+    if pareto_csv is not None:
+        # loaded only here: the Pareto figure needs matplotlib, a plain place does not
+        pareto = importlib.import_module(".pareto", __package__)
+        guard_output(pareto_csv, option="--pareto", suffixes=(".csv",), inputs=inputs,
+                     same_kind=pareto.is_pareto_csv, force=force)
+        guard_output(pareto.figure_path(pareto_csv), option="--pareto (figure)",
+                     suffixes=(".png",), inputs=inputs, same_kind=pareto.is_figure_file,
+                     force=force)
+        if Path(pareto_csv).resolve() == Path(out).resolve():
+            raise InputError(f"--pareto {pareto_csv}: is the --out file; choose another path")
+    env = build_environment(scen)
+    fixed = env.fixed_candidates if fixed_csv is not None else None
+    cov = coverage_for(scen, env=env, workers=workers, scheduler=scheduler,
+                       use_cache=not no_cache, show_progress=not as_json)
+    fixed_info = {}
+    if fixed is not None:
+        fixed_info = {"fixed_csv": str(fixed_csv), "n_fixed_given": int(len(fixed)),
+                      "n_fixed_new_candidates": int(env.n_fixed_new)}
+    if budget is not None:
+        _place_budget_cmd(scen, cov, env, budget=budget, cover_n=cover_n, method=method,
+                          time_limit=time_limit, seed=seed, out=out, fixed=fixed,
+                          fixed_info=fixed_info, pareto=pareto, pareto_csv=pareto_csv,
+                          as_json=as_json, t0=t0)
+        return
     extra = {}
     search_status = None
     if miss_prob is not None:
@@ -120,11 +171,15 @@ def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, miss_prob, conf
         search_status = res.result.status
     else:
         outcome = place_on_coverage(cov, cover_n=cover_n, method=method, time_limit=time_limit,
-                                    seed=seed)
+                                    seed=seed, fixed=fixed)
     pl = outcome.placement
     summary = placement_summary(pl, outcome.n_rows, outcome.n_cols)
     summary.update(n_candidates=cov.n_candidates, n_clauses=cov.n_clauses,
                    cover_n=outcome.cover_n, n_capped=outcome.n_capped, **extra)
+    if fixed is not None:
+        n_added = None if pl.selected is None else int(len(pl.selected) - outcome.n_fixed)
+        fixed_info["n_added"] = n_added
+        summary.update(fixed_info)
     if search_status not in (None, "FOUND"):
         # the search failed: every output says so, whatever the last solve's status
         summary["solve_status"] = summary["status"]
@@ -136,8 +191,17 @@ def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, miss_prob, conf
             "confidence": confidence if miss_prob is not None else None,
             "status": summary["status"], "objective": pl.objective,
             "lower_bound": pl.lower_bound, "reduction": outcome.reduction,
-            "runtime_s": time.perf_counter() - t0,
-        })
+            "runtime_s": time.perf_counter() - t0, **fixed_info,
+        }, fixed=fixed)
+    if pareto is not None and pl.selected is not None:
+        k_max = int(len(pl.selected) - outcome.n_fixed)
+        pareto.write_pareto(pareto_csv, cov, k_max, cover_n=outcome.cover_n, method=method,
+                            time_limit=time_limit, seed=seed, fixed=fixed,
+                            meta=_pareto_meta(scen, outcome.cover_n, method, time_limit, seed,
+                                              fixed_info, k_max),
+                            title=_pareto_title(scen, outcome.cover_n),
+                            min_cover=len(pl.selected), show_progress=not as_json)
+        summary["pareto"] = str(pareto_csv)
     if as_json:
         emit_json(summary)
     else:
@@ -156,3 +220,53 @@ def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, miss_prob, conf
         raise SystemExit(EXIT_NO_PLACEMENT)
     if search_status == "NOT_FOUND":
         raise SystemExit(EXIT_NO_SAFE_COVER)
+
+
+def _pareto_meta(scen, cover_n, method, time_limit, seed, fixed_info, k_max) -> dict:
+    return {"scenario": scen.to_dict(), "mode": "pareto", "cover_n": cover_n,
+            "method": method, "time_limit_s": time_limit, "seed": seed, "k_max": k_max,
+            **fixed_info}
+
+
+def _pareto_title(scen, cover_n) -> str:
+    sensors = "RGB-D" if scen.rgbd.enabled else "no RGB-D"
+    return (f"{scen.name} ({sensors}, n = {cover_n}): markers against trajectories within "
+            f"xi = {scen.placement.xi_m:g} m")
+
+
+def _place_budget_cmd(scen, cov, env, *, budget, cover_n, method, time_limit, seed, out, fixed,
+                      fixed_info, pareto, pareto_csv, as_json, t0) -> None:
+    """``lpopt place --budget K``: K markers maximising the satisfied clause weight."""
+    res = place_budget(cov, budget, cover_n=cover_n, method=method, time_limit=time_limit,
+                       seed=seed, fixed=fixed)
+    summary = res.summary()
+    summary.update(n_candidates=cov.n_candidates, n_clauses=cov.n_clauses, **fixed_info)
+    pl = res.placement
+    write_placement_csv(out, cov.candidates, pl.selected, {
+        "scenario": scen.to_dict(), "mode": "budget", "budget": budget, "method": method,
+        "cover_n": cover_n, "time_limit_s": time_limit, "seed": seed,
+        "status": pl.status.value, "objective": pl.value, "upper_bound": pl.upper_bound,
+        "gap": pl.gap, "total_weight": pl.total_weight,
+        "fraction_within_xi": summary["fraction_within_xi"],
+        "runtime_s": time.perf_counter() - t0, **fixed_info,
+        **({"n_added": res.n_added} if fixed is not None else {}),
+    }, fixed=fixed)
+    if fixed is not None:
+        summary["n_added"] = res.n_added
+    if pareto is not None:
+        pareto.write_pareto(pareto_csv, cov, budget, cover_n=cover_n, method=method,
+                            time_limit=time_limit, seed=seed, fixed=fixed,
+                            meta=_pareto_meta(scen, cover_n, method, time_limit, seed,
+                                              fixed_info, budget),
+                            title=_pareto_title(scen, cover_n), min_cover=None,
+                            show_progress=not as_json)
+        summary["pareto"] = str(pareto_csv)
+    if as_json:
+        emit_json(summary)
+    else:
+        click.echo(f"{scen.name}: {pl.n_selected} markers ({res.n_added} added, budget "
+                   f"{budget}; {pl.status.value}, method {method}, n = {cover_n}) satisfy "
+                   f"{summary['weight_fraction']:.1%} of the clause weight (bound "
+                   f"{pl.upper_bound / pl.total_weight if pl.total_weight else 1:.1%}); "
+                   f"{summary['n_within_xi']} of {summary['n_trajectories']} trajectories stay "
+                   f"within xi; wrote {out}" + (f" and {pareto_csv}" if pareto else ""))

@@ -10,18 +10,26 @@ lie in the placeable area loses none of them when the SDA lies in the placeable 
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import shapely
-from shapely.geometry import Polygon
+from shapely.geometry import Polygon, shape
+from shapely.validation import explain_validity
 
 from ..config import CameraConfig
 from ..errors import InputError
 from .floorplan import FloorPlan
 
 __all__ = ["sda_inscribed_radius", "sector_rings", "sda_polygon", "sda_polygons",
-           "grid_spacing", "candidate_grid"]
+           "grid_spacing", "candidate_grid", "read_points_csv", "read_allowed_areas",
+           "merge_points", "SAME_POSITION_M"]
+
+#: Two candidates (or a marker and a candidate) closer than this are one position [m].
+SAME_POSITION_M = 1e-3
 
 
 def sda_inscribed_radius(near_m: float, far_m: float, half_angle_deg: float) -> tuple[float, float]:
@@ -126,7 +134,7 @@ def sda_polygon(pose, camera: CameraConfig, *, n_arc: int = 32) -> Polygon:
 
 
 def candidate_grid(plan: FloorPlan, camera: CameraConfig, *, grid: str = "square",
-                   wall_margin_m: float = 0.2, keepouts=()) -> np.ndarray:
+                   wall_margin_m: float = 0.2, keepouts=(), allowed=None) -> np.ndarray:
     """Candidate landmark locations: lattice points inside the placeable area.
 
     Parameters
@@ -141,6 +149,10 @@ def candidate_grid(plan: FloorPlan, camera: CameraConfig, *, grid: str = "square
         No candidate closer than this to a wall [m].
     keepouts : iterable of shapely polygons, optional
         Extra areas without candidates (the plan's own keep-outs always apply).
+    allowed : shapely (Multi)Polygon, optional
+        Only lattice points inside it (and in the placeable area) are kept: user-drawn
+        areas where markers may go (:func:`read_allowed_areas`). The lattice itself is
+        anchored on the placeable area as without it.
 
     Returns
     -------
@@ -178,6 +190,140 @@ def candidate_grid(plan: FloorPlan, camera: CameraConfig, *, grid: str = "square
     pts = np.column_stack([gx.ravel(), gy.ravel()])
     shapely.prepare(area)
     inside = shapely.intersects_xy(area, pts[:, 0], pts[:, 1])
+    if allowed is not None:
+        shapely.prepare(allowed)
+        inside &= shapely.intersects_xy(allowed, pts[:, 0], pts[:, 1])
     pts = pts[inside]
     order = np.lexsort((pts[:, 0], pts[:, 1]))
     return pts[order]
+
+
+def read_points_csv(path, plan: FloorPlan, *, what: str = "candidate CSV") -> np.ndarray:
+    """Positions from a CSV with columns ``x_m, y_m`` (others ignored), all in free space.
+
+    Parameters
+    ----------
+    path : str or Path
+    plan : FloorPlan
+        Every point must lie in its free space (boundary included, 1 mm tolerance).
+    what : str
+        How the file is named in messages.
+
+    Returns
+    -------
+    np.ndarray, shape (N, 2)
+        In file order [m].
+
+    Raises
+    ------
+    InputError
+        Missing or unreadable file, missing column, a value that is not a finite number, a
+        point outside the free space or two rows at one position (within
+        :data:`SAME_POSITION_M`); the message names the file and the row (line number).
+    """
+    path = Path(path)
+    where = f"{what} {str(path)!r}"
+    if not path.is_file():
+        raise InputError(f"{where} does not exist")
+    try:
+        df = pd.read_csv(path, comment="#", skipinitialspace=True)
+    except Exception as exc:  # noqa: BLE001 - pandas raises several parser error types
+        raise InputError(f"{where} is not a readable CSV ({exc})") from None
+    missing = [c for c in ("x_m", "y_m") if c not in df.columns]
+    if missing:
+        raise InputError(f"{where} is missing column {missing[0]!r}; expected columns x_m,y_m, "
+                         f"got {','.join(map(str, df.columns))}")
+    xy = df[["x_m", "y_m"]].apply(pd.to_numeric, errors="coerce").to_numpy(dtype=float)
+    bad = ~np.all(np.isfinite(xy), axis=1)
+    if bad.any():
+        r = int(np.argmax(bad))
+        raise InputError(f"{where} line {r + 2}: x_m and y_m must be finite numbers, got "
+                         f"{df['x_m'].iloc[r]!r}, {df['y_m'].iloc[r]!r}")
+    xy = xy.reshape(-1, 2)
+    if len(xy):
+        region = plan.free.buffer(SAME_POSITION_M)
+        shapely.prepare(region)
+        out = ~shapely.intersects_xy(region, xy[:, 0], xy[:, 1])
+        if out.any():
+            r = int(np.argmax(out))
+            raise InputError(f"{where} line {r + 2}: ({xy[r, 0]:.3f}, {xy[r, 1]:.3f}) m is "
+                             f"outside the free space of {plan.name!r}")
+        key = np.round(xy / SAME_POSITION_M).astype(np.int64)
+        _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        dup = np.flatnonzero(first[inv.ravel()] != np.arange(len(xy)))
+        if dup.size:
+            r = int(dup[0])
+            raise InputError(f"{where} lines {int(first[inv.ravel()[r]]) + 2} and {r + 2} are "
+                             f"the same position ({xy[r, 0]:.3f}, {xy[r, 1]:.3f}) m; list each "
+                             f"once")
+    return xy
+
+
+def read_allowed_areas(path) -> Polygon:
+    """The union of the Polygon / MultiPolygon features of a GeoJSON file [m].
+
+    Any ``properties`` are ignored; other geometry types are an error naming the feature.
+    """
+    path = Path(path)
+    where = f"allowed-area GeoJSON {str(path)!r}"
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{where} does not exist") from None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise InputError(f"{where} is not readable JSON ({exc})") from None
+    feats = data.get("features") if isinstance(data, dict) else None
+    if not isinstance(feats, list):
+        raise InputError(f"{where} must be a FeatureCollection with a features list")
+    polys = []
+    for i, feat in enumerate(feats):
+        geom = (feat or {}).get("geometry") if isinstance(feat, dict) else None
+        try:
+            g = shape(geom)
+        except Exception as exc:  # noqa: BLE001 - shapely raises several types on bad input
+            raise InputError(f"{where} feature {i}: not a valid geometry ({exc})") from None
+        if g.geom_type not in ("Polygon", "MultiPolygon"):
+            raise InputError(f"{where} feature {i}: must be a Polygon or MultiPolygon, got "
+                             f"{g.geom_type}")
+        if not g.is_valid or g.area <= 0:
+            raise InputError(f"{where} feature {i}: polygon is invalid or has no area "
+                             f"({explain_validity(g)})")
+        polys.append(g)
+    if not polys:
+        raise InputError(f"{where} has no polygon features")
+    return shapely.union_all(polys)
+
+
+def merge_points(base: np.ndarray, extra: np.ndarray,
+                 tol_m: float = SAME_POSITION_M) -> tuple[np.ndarray, np.ndarray]:
+    """``base`` followed by the points of ``extra`` that are not already in it.
+
+    Returns
+    -------
+    points : np.ndarray, shape (C, 2)
+        ``base`` unchanged, then the new points of ``extra`` in their order [m].
+    index : np.ndarray of int64, shape (len(extra),)
+        Row of ``points`` that each point of ``extra`` is (a ``base`` row within ``tol_m``
+        where there is one, the nearest of them).
+    """
+    base = np.asarray(base, dtype=float).reshape(-1, 2)
+    extra = np.asarray(extra, dtype=float).reshape(-1, 2)
+    index = np.empty(len(extra), np.int64)
+    new = []
+    if len(base) and len(extra):
+        tree = shapely.STRtree(shapely.points(base))
+        near, dist = tree.query_nearest(shapely.points(extra), return_distance=True,
+                                        all_matches=False)
+        hit = np.full(len(extra), -1, np.int64)
+        ok = dist <= tol_m
+        hit[near[0][ok]] = near[1][ok]
+    else:
+        hit = np.full(len(extra), -1, np.int64)
+    for i in range(len(extra)):
+        if hit[i] >= 0:
+            index[i] = hit[i]
+        else:
+            index[i] = len(base) + len(new)
+            new.append(extra[i])
+    pts = np.vstack([base, np.asarray(new).reshape(-1, 2)]) if new else base.copy()
+    return pts, index

@@ -21,6 +21,7 @@ sample k to k+1 (the last row's value is unused).
 from __future__ import annotations
 
 import csv
+import dataclasses
 import logging
 import math
 import weakref
@@ -41,7 +42,8 @@ from .floorplan import FloorPlan
 
 __all__ = ["Trajectory", "unicycle_displacement", "kinematic_residual", "straight_trajectories", "room_trajectories",
            "room_reachability", "check_in_free_space", "LaneGraph", "lane_trajectories",
-           "save_trajectories_csv", "load_trajectories_csv", "CSV_COLUMNS"]
+           "save_trajectories_csv", "load_trajectories_csv", "CSV_COLUMNS",
+           "waypoint_trajectories", "WAYPOINT_COLUMNS"]
 
 log = logging.getLogger(__name__)
 
@@ -78,6 +80,10 @@ class Trajectory:
     name : str
     start_room, end_room : int
         Room indices in the plan the trajectory was made for, -1 when unknown/outside.
+    weight : float
+        Importance of the trajectory (> 0; core paths above optional ones), summed into the
+        weight of the clauses it emits for the budget mode (docs/model.md, "Your own
+        inputs"). Default 1.
     """
 
     xy: np.ndarray
@@ -88,6 +94,7 @@ class Trajectory:
     name: str = "trajectory"
     start_room: int = -1
     end_room: int = -1
+    weight: float = 1.0
 
     def __post_init__(self) -> None:
         name = self.name
@@ -108,6 +115,12 @@ class Trajectory:
         object.__setattr__(self, "ts_s", float(ts))
         object.__setattr__(self, "start_room", int(self.start_room))
         object.__setattr__(self, "end_room", int(self.end_room))
+        w = self.weight
+        if isinstance(w, bool) or not isinstance(w, (int, float, np.number)) \
+                or not math.isfinite(w) or w <= 0:
+            raise InputError(f"trajectory {name!r}: weight must be a finite number > 0, "
+                             f"got {w!r}")
+        object.__setattr__(self, "weight", float(w))
 
     @property
     def n_steps(self) -> int:
@@ -1325,7 +1338,8 @@ def save_trajectories_csv(path: str | Path, trajs: Sequence[Trajectory]) -> None
 
 
 def load_trajectories_csv(path: str | Path, *, ts_s: float, plan: FloorPlan | None = None,
-                          tol_m: float = 0.01, tol_rad: float = 1e-3) -> tuple[Trajectory, ...]:
+                          tol_m: float = 0.01, tol_rad: float = 1e-3,
+                          default_weight: float = 1.0) -> tuple[Trajectory, ...]:
     """Read trajectories from CSV and validate them.
 
     Parameters
@@ -1339,6 +1353,8 @@ def load_trajectories_csv(path: str | Path, *, ts_s: float, plan: FloorPlan | No
     tol_m, tol_rad : float
         Largest allowed one-step mismatch with the discrete unicycle (module docstring), in
         position [m] and heading [rad]: samples must be ``v ts`` apart along their heading.
+    default_weight : float
+        Weight of a trajectory without a value in the optional ``weight`` column (> 0).
 
     Returns
     -------
@@ -1373,6 +1389,8 @@ def load_trajectories_csv(path: str | Path, *, ts_s: float, plan: FloorPlan | No
             raise InputError(f"{where} is missing column {missing[0]!r}; expected columns "
                              f"{','.join(CSV_COLUMNS)}, got {','.join(header)}")
         col = {c: header.index(c) for c in CSV_COLUMNS}
+        w_col = header.index("weight") if "weight" in header else None
+        weights: dict[str, float] = {}
         for line_no, row in enumerate(reader, start=2):
             if not row or all(not c.strip() for c in row):
                 continue
@@ -1388,6 +1406,9 @@ def load_trajectories_csv(path: str | Path, *, ts_s: float, plan: FloorPlan | No
                                  f"x_m..omega_radps numbers, got {row}") from None
             if not all(math.isfinite(v) for v in vals):
                 raise InputError(f"{where} line {line_no}: values must be finite, got {row}")
+            if w_col is not None:
+                weights[name] = _row_weight(row[w_col], weights.get(name), where, line_no,
+                                            name)
             g = groups.setdefault(name, [])
             if step != len(g):
                 raise InputError(f"{where} line {line_no}: trajectory {name!r} step must be "
@@ -1397,7 +1418,7 @@ def load_trajectories_csv(path: str | Path, *, ts_s: float, plan: FloorPlan | No
     for name, rows in groups.items():
         a = np.asarray(rows, dtype=float)
         t = Trajectory(xy=a[:, 0:2], theta=a[:, 2], v=a[:, 3], omega=a[:, 4], ts_s=ts_s,
-                       name=name)
+                       name=name, weight=weights.get(name, default_weight))
         pos_err, head_err = kinematic_residual(t)
         if pos_err > tol_m or head_err > tol_rad:
             k = _first_bad_step(t, tol_m, tol_rad)
@@ -1409,8 +1430,8 @@ def load_trajectories_csv(path: str | Path, *, ts_s: float, plan: FloorPlan | No
     if plan is not None:
         check_in_free_space(plan, out, where=where)
         rooms = [plan.room_of(t.xy[[0, -1]]) for t in out]
-        out = [Trajectory(xy=t.xy, theta=t.theta, v=t.v, omega=t.omega, ts_s=ts_s, name=t.name,
-                          start_room=int(r[0]), end_room=int(r[1])) for t, r in zip(out, rooms)]
+        out = [dataclasses.replace(t, start_room=int(r[0]), end_room=int(r[1]))
+               for t, r in zip(out, rooms)]
     return tuple(out)
 
 
@@ -1420,3 +1441,224 @@ def _first_bad_step(t: Trajectory, tol_m: float, tol_rad: float) -> int:
     pos = np.linalg.norm(t.xy[:-1] + step - t.xy[1:], axis=1)
     head = np.abs(_wrap(t.theta[:-1] + t.omega[:-1] * t.ts_s - t.theta[1:]))
     return int(np.flatnonzero((pos > tol_m) | (head > tol_rad))[0])
+
+
+def _row_weight(text: str, previous: float | None, where: str, line_no: int,
+                name: str) -> float:
+    """The ``weight`` field of one CSV row: a number > 0, the same on every row of a path."""
+    try:
+        w = float(text)
+    except ValueError:
+        raise InputError(f"{where} line {line_no}: weight must be a number > 0, got "
+                         f"{text!r}") from None
+    if not math.isfinite(w) or w <= 0:
+        raise InputError(f"{where} line {line_no}: weight must be a finite number > 0, got "
+                         f"{text!r}")
+    if previous is not None and w != previous:
+        raise InputError(f"{where} line {line_no}: trajectory {name!r} has weight {w:g} here "
+                         f"but {previous:g} on an earlier row; give one weight per trajectory")
+    return w
+
+
+#: Columns of a waypoint / odometry CSV; ``t_s`` and ``weight`` are optional.
+WAYPOINT_COLUMNS = ("trajectory", "x_m", "y_m")
+
+
+def _jitter_polyline(poly: np.ndarray, offset_m: float) -> np.ndarray:
+    """The polyline moved sideways by ``offset_m`` (left of the direction of travel > 0).
+
+    Each vertex moves along the bisector of its two segment normals, scaled so that both
+    segments stay exactly ``offset_m`` from the originals (a mitred parallel curve); the
+    direction of travel is kept.
+    """
+    if offset_m == 0.0 or len(poly) < 2:
+        return poly.copy()
+    d = np.diff(poly, axis=0)
+    u = d / np.linalg.norm(d, axis=1)[:, None]
+    nrm = np.column_stack([-u[:, 1], u[:, 0]])
+    vert = np.empty_like(poly)
+    vert[0], vert[-1] = nrm[0], nrm[-1]
+    if len(poly) > 2:
+        b = nrm[:-1] + nrm[1:]
+        cos_half = np.maximum(np.linalg.norm(b, axis=1) / 2, 0.2)  # mitre limit 5x
+        b_len = np.linalg.norm(b, axis=1)
+        b_unit = np.where(b_len[:, None] > 1e-12, b / np.maximum(b_len, 1e-12)[:, None],
+                          nrm[:-1])
+        vert[1:-1] = b_unit / cos_half[:, None]
+    return poly + offset_m * vert
+
+
+def waypoint_trajectories(path: str | Path, *, speed_mps: float, ts_s: float,
+                          max_turn_rate_radps: float, jitter_m: float = 0.0, copies: int = 1,
+                          seed=0, default_weight: float = 1.0,
+                          plan: FloorPlan | None = None) -> tuple[Trajectory, ...]:
+    """Trajectories the unicycle can follow, from waypoints or logged odometry in a CSV.
+
+    Parameters
+    ----------
+    path : str or Path
+        CSV with columns ``trajectory, x_m, y_m`` and optionally ``t_s`` (a timestamp per
+        row, strictly increasing within a trajectory: logged odometry) and ``weight``
+        (> 0, one value per trajectory). Rows of a trajectory are consecutive; with ``t_s``
+        they may come in any order and are sorted by it.
+    speed_mps, ts_s : float
+        Walking speed [m/s] (with ``t_s``: the log's mean speed, path length over duration,
+        instead) and sampling period [s] of the result.
+    max_turn_rate_radps : float
+        Bound on |omega| [rad/s].
+    jitter_m : float
+        Standard deviation of a seeded sideways offset of each copy [m], drawn once per
+        copy and clipped to 2 standard deviations, so copies of one path through a corridor
+        are spread across it instead of lying on one line. 0: no offset.
+    copies : int
+        Trajectories made from each path of the file (>= 1), named ``<name>#<copy>`` when
+        more than one.
+    seed : int, Generator or None
+        Seed of the offsets.
+    default_weight : float
+        Weight of a trajectory without a ``weight`` value.
+    plan : FloorPlan, optional
+        When given, every trajectory must stay in its free space
+        (:func:`check_in_free_space`); start and end rooms are set.
+
+    Returns
+    -------
+    tuple of Trajectory
+        Sampled every ``ts_s``, consistent with the discrete unicycle to rounding error.
+
+    Raises
+    ------
+    InputError
+        Missing file or column, bad number, fewer than two distinct points, timestamps not
+        increasing, a path that cannot be followed within the turn-rate bound, a path that
+        leaves the free space (naming the trajectory and the point).
+
+    Notes
+    -----
+    The same construction as lane paths (:func:`lane_trajectories`): the polyline's corners
+    become circular arcs of radius ``1.1 v / max_turn_rate`` where the segments are long
+    enough (a right-angle corner needs 1.1 v / max_turn_rate of straight line on both
+    sides), else the polyline is smoothed with a Gaussian of that width (up to four times
+    wider) until the bound holds; the unicycle then follows the curve (heading from the
+    curve, positions integrated at ``ts_s``), so every step satisfies the motion model.
+    The result starts on the first point heading along the first segment and ends within
+    about one step of the last point.
+    """
+    path = Path(path)
+    speed_mps = _check_pos("speed_mps", speed_mps)
+    ts_s = _check_pos("ts_s", ts_s)
+    max_turn_rate_radps = _check_pos("max_turn_rate_radps", max_turn_rate_radps)
+    jitter_m = _check_pos("jitter_m", jitter_m, allow_zero=True)
+    if isinstance(copies, bool) or not isinstance(copies, int) or copies < 1:
+        raise InputError(f"copies must be an integer >= 1, got {copies!r}")
+    where = f"waypoint CSV {str(path)!r}"
+    try:
+        fh = open(path, newline="", encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{where} does not exist") from None
+    except OSError as exc:
+        raise InputError(f"{where} cannot be read: {exc}") from None
+    groups: dict[str, list] = {}
+    lines: dict[str, list] = {}
+    weights: dict[str, float] = {}
+    with fh:
+        reader = csv.reader(fh)
+        header = next(reader, None)
+        if header is None:
+            raise InputError(f"{where} is empty; expected header "
+                             f"{','.join(WAYPOINT_COLUMNS)}[,t_s][,weight]")
+        header = [h.strip() for h in header]
+        missing = [c for c in WAYPOINT_COLUMNS if c not in header]
+        if missing:
+            raise InputError(f"{where} is missing column {missing[0]!r}; expected columns "
+                             f"{','.join(WAYPOINT_COLUMNS)}[,t_s][,weight], got "
+                             f"{','.join(header)}")
+        col = {c: header.index(c) for c in (*WAYPOINT_COLUMNS, "t_s", "weight") if c in header}
+        has_t = "t_s" in col
+        seen_done: set = set()
+        last = None
+        for line_no, row in enumerate(reader, start=2):
+            if not row or all(not c.strip() for c in row):
+                continue
+            if len(row) < len(header):
+                raise InputError(f"{where} line {line_no}: expected {len(header)} fields, got "
+                                 f"{len(row)}")
+            name = row[col["trajectory"]].strip()
+            try:
+                vals = [float(row[col["x_m"]]), float(row[col["y_m"]])]
+                if has_t:
+                    vals.append(float(row[col["t_s"]]))
+            except ValueError:
+                raise InputError(f"{where} line {line_no}: x_m, y_m"
+                                 f"{', t_s' if has_t else ''} must be numbers, got "
+                                 f"{row}") from None
+            if not all(math.isfinite(v) for v in vals):
+                raise InputError(f"{where} line {line_no}: values must be finite, got {row}")
+            if name != last:
+                if name in seen_done:
+                    raise InputError(f"{where} line {line_no}: rows of trajectory {name!r} "
+                                     f"must be consecutive")
+                if last is not None:
+                    seen_done.add(last)
+                last = name
+            if "weight" in col:
+                weights[name] = _row_weight(row[col["weight"]], weights.get(name), where,
+                                            line_no, name)
+            groups.setdefault(name, []).append(vals)
+            lines.setdefault(name, []).append(line_no)
+    if not groups:
+        raise InputError(f"{where} has no rows")
+    rng = np.random.default_rng(seed)
+    bound = max_turn_rate_radps * (1 - 1e-9)
+    out = []
+    for name, rows in groups.items():
+        a = np.asarray(rows, dtype=float)
+        speed = speed_mps
+        if has_t:
+            order = np.argsort(a[:, 2], kind="stable")
+            a = a[order]
+            dt = np.diff(a[:, 2])
+            if np.any(dt <= 0):
+                k = int(np.flatnonzero(dt <= 0)[0])
+                raise InputError(f"{where} line {lines[name][order[k + 1]]}: trajectory "
+                                 f"{name!r} repeats the timestamp t_s = {a[k + 1, 2]:g}; "
+                                 f"timestamps must increase")
+        poly = a[:, :2]
+        keep = np.concatenate([[True], np.linalg.norm(np.diff(poly, axis=0), axis=1) > 1e-9])
+        poly = poly[keep]
+        if len(poly) < 2:
+            raise InputError(f"{where}: trajectory {name!r} needs at least two distinct "
+                             f"points, got {len(poly)}")
+        length = float(np.linalg.norm(np.diff(poly, axis=0), axis=1).sum())
+        if has_t:
+            speed = length / float(a[-1, 2] - a[0, 2])
+            if not 0 < speed <= 5.0:
+                raise InputError(f"{where}: trajectory {name!r} has a mean speed of "
+                                 f"{speed:.3g} m/s from its timestamps; expected (0, 5] m/s")
+        if length < speed * ts_s:
+            raise InputError(f"{where}: trajectory {name!r} is {length:.3g} m long, shorter "
+                             f"than one step ({speed * ts_s:.3g} m at ts_s = {ts_s:g})")
+        weight = weights.get(name, default_weight)
+        ds = min(0.02, speed * ts_s / 4)
+        for c in range(copies):
+            off = 0.0
+            if jitter_m > 0:
+                off = float(np.clip(rng.normal(0.0, jitter_m), -2 * jitter_m, 2 * jitter_m))
+            res, _ = _lane_samples(_jitter_polyline(poly, off), speed=speed, ts=ts_s,
+                                   bound=bound, ds=ds)
+            label = name if copies == 1 else f"{name}#{c}"
+            if res is None:
+                raise InputError(f"{where}: trajectory {label!r} cannot be followed with "
+                                 f"|omega| <= {math.degrees(max_turn_rate_radps):g} deg/s at "
+                                 f"{speed:.3g} m/s (its corners are too close together); "
+                                 f"raise [trajectories] max_turn_rate_deg_s or add room "
+                                 f"between the corners")
+            xy, theta, v, omega = res
+            out.append(Trajectory(xy=xy, theta=theta, v=v, omega=omega, ts_s=ts_s, name=label,
+                                  weight=weight))
+    if plan is not None:
+        check_in_free_space(plan, out, where=where)
+        rooms = [plan.room_of(t.xy[[0, -1]]) for t in out]
+        out = [dataclasses.replace(t, start_room=int(r[0]), end_room=int(r[1]))
+               for t, r in zip(out, rooms)]
+    return tuple(out)
