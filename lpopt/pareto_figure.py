@@ -53,7 +53,7 @@ def plot_pareto(curve, *, title: str, min_cover: int | None = None) -> Figure:
     ax.set_xlim(left=min(0.0, float(x.min(initial=0.0))) - 0.3)
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.grid(True, lw=0.4, alpha=0.6)
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=8, loc="upper left")  # the curves rise from lower left to upper right
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
     return fig

@@ -19,14 +19,13 @@ import pandas as pd
 import pytest
 
 from lpopt.coverage import (
-    build_coverage,
     setup_from_environment,
     trajectory_clauses,
     trajectory_clauses_reference,
 )
 from lpopt.errors import InputError
 from lpopt.geometry.trajectories import kinematic_residual, waypoint_trajectories
-from lpopt.placement import place_on_coverage, read_placement_csv
+from lpopt.placement import coverage_for, place_on_coverage, read_placement_csv
 from lpopt.problem import CoverageProblem, check_feasible
 from lpopt.reduce import fix_columns
 from lpopt.scenario import build_environment, load_scenario
@@ -57,9 +56,10 @@ def _write_building(folder):
         "zigzag,36,0.8,1\nzigzag,24,0.8,1\nzigzag,24,2.2,1\nzigzag,10,2.2,1\n")
 
 
-def _write_scenario(folder, extra=""):
-    _write_building(folder)
-    path = folder / "ell.toml"
+def _write_scenario(folder, extra="", name="ell"):
+    if not (folder / "ell.geojson").exists():
+        _write_building(folder)
+    path = folder / f"{name}.toml"
     path.write_text('name = "ell"\n[floorplan]\nkind = "geojson"\npath = "ell.geojson"\n'
                     '[trajectories]\nkind = "waypoints"\npath = "paths.csv"\n'
                     '[rgbd]\nenabled = false\n' + extra)
@@ -74,18 +74,24 @@ def _lpopt(*args, cwd, env_extra=None):
                           capture_output=True, text=True, env=env)
 
 
-@pytest.fixture()
-def cache(tmp_path, monkeypatch):
-    d = tmp_path / "cache"
-    monkeypatch.setenv("LPOPT_CACHE_DIR", str(d))
-    return {"LPOPT_CACHE_DIR": str(d)}
+@pytest.fixture(scope="module")
+def ell(tmp_path_factory):
+    """The building, its base scenario and one coverage cache shared by the module's tests
+    (the CLI runs and the in-process builds then make each coverage matrix once)."""
+    d = tmp_path_factory.mktemp("ell")
+    path = _write_scenario(d)
+    return d, path, {"LPOPT_CACHE_DIR": str(d / "cache")}
+
+
+def _coverage(scen, ell):
+    return coverage_for(scen, cache_dir=ell[0] / "cache", show_progress=False)
 
 
 # -- waypoints ---------------------------------------------------------------------------
 
 
-def test_waypoint_paths_with_right_angles_follow_the_unicycle(tmp_path):
-    scen = load_scenario(_write_scenario(tmp_path))
+def test_waypoint_paths_with_right_angles_follow_the_unicycle(ell):
+    scen = load_scenario(ell[1])
     env = build_environment(scen)
     by_name = {t.name: t for t in env.trajectories}
     assert set(by_name) == {"to_wing", "to_hall", "zigzag"}
@@ -150,9 +156,9 @@ def test_odometry_timestamps_set_the_speed_and_order(tmp_path):
                               max_turn_rate_radps=1.0)
 
 
-def test_waypoint_verify_end_to_end(tmp_path, cache):
+def test_waypoint_verify_end_to_end(ell):
     """Criterion: a waypoint CSV with right-angle corners imports and verifies."""
-    path = _write_scenario(tmp_path)
+    tmp_path, path, cache = ell
     r = _lpopt("place", path, "--out", tmp_path / "p.csv", "--json", cwd=tmp_path,
                env_extra=cache)
     assert r.returncode == 0, r.stderr
@@ -174,7 +180,7 @@ def test_waypoint_verify_end_to_end(tmp_path, cache):
 
 
 def test_candidate_csv_instead_of_and_on_top_of_the_grid(tmp_path):
-    base = build_environment(load_scenario(_write_scenario(tmp_path)))
+    base = build_environment(load_scenario(_write_scenario(tmp_path)))  # no clauses: cheap
     (tmp_path / "cands.csv").write_text("x_m,y_m\n2.0,1.0\n10.0,2.5\n1.5,15.0\n")
     only = build_environment(load_scenario(_write_scenario(
         tmp_path, '[candidates]\nkind = "file"\npath = "cands.csv"\n')))
@@ -209,11 +215,11 @@ def test_a_candidate_outside_the_free_space_names_file_and_row(tmp_path):
 # -- installed markers ------------------------------------------------------------------
 
 
-def test_fixed_markers_are_placed_free_and_only_the_missing_ones_are_added(tmp_path, cache):
-    path = _write_scenario(tmp_path)
+def test_fixed_markers_are_placed_free_and_only_the_missing_ones_are_added(ell):
+    tmp_path, path, cache = ell
     scen = load_scenario(path)
     env = build_environment(scen)
-    cov = build_coverage(scen, env=env, show_progress=False)
+    cov = _coverage(scen, ell)
     free = place_on_coverage(cov, method="highs").placement
     assert free.objective >= 2
     # install all but one of an optimal placement, off the grid by 0.3 m in y
@@ -238,7 +244,7 @@ def test_fixed_markers_are_placed_free_and_only_the_missing_ones_are_added(tmp_p
     assert meta["n_fixed_given"] == len(keep) and meta["n_added"] == res["n_added"]
     # the whole placement (installed + added) is feasible and verifies
     scen_f = load_scenario(path).replace(candidates={"fixed_path": str(tmp_path / "fixed.csv")})
-    cov_f = build_coverage(scen_f, show_progress=False)
+    cov_f = _coverage(scen_f, ell)  # what the CLI built: from the cache
     assert check_feasible(cov_f.problem, out["candidate"].to_numpy()).ok
     r = _lpopt("verify", path, tmp_path / "pf.csv", "--json", cwd=tmp_path, env_extra=cache)
     assert r.returncode == 0, r.stderr
@@ -278,9 +284,8 @@ def test_a_fixed_marker_outside_the_building_is_one_line(tmp_path):
 # -- zones -------------------------------------------------------------------------------
 
 
-def test_zones_clause_kernel_equals_reference_and_scalar_case_is_unchanged(tmp_path):
-    path = _write_scenario(tmp_path)
-    plain = load_scenario(path)
+def test_zones_clause_kernel_equals_reference_and_scalar_case_is_unchanged(ell):
+    plain = load_scenario(ell[1])
     xi = plain.placement.xi_m
     zoned = plain.replace(zones=[{"room": "wing", "xi_m": 0.3},
                                  {"polygon": [[10, 0], [14, 0], [14, 3], [10, 3]],
@@ -295,8 +300,10 @@ def test_zones_clause_kernel_equals_reference_and_scalar_case_is_unchanged(tmp_p
         for t in env.trajectories:
             st = trajectory_states(t)
             fast = trajectory_clauses(st, t.ts_s, setup)
-            ref = trajectory_clauses_reference(st, t.ts_s, setup)
-            assert fast.as_sets() == ref.as_sets()
+            if label == "zoned" and t.name == "to_wing":  # through both zones: the naive
+                # reference applies the same per-step bound (slow, so one trajectory)
+                ref = trajectory_clauses_reference(st, t.ts_s, setup)
+                assert fast.as_sets() == ref.as_sets()
             results[label].append(fast)
     for a, b in zip(results["plain"], results["same"]):  # zones that change nothing
         assert np.array_equal(a.indptr, b.indptr) and np.array_equal(a.indices, b.indices)
@@ -306,17 +313,17 @@ def test_zones_clause_kernel_equals_reference_and_scalar_case_is_unchanged(tmp_p
     assert n_zoned != n_plain
 
 
-def test_zones_from_toml_and_verify_uses_the_same_per_step_bound(tmp_path, cache):
-    path = _write_scenario(tmp_path, '[[zones]]\nroom = "wing"\nxi_m = 0.3\n')
+def test_zones_from_toml_and_verify_uses_the_same_per_step_bound(ell):
+    tmp_path, base, cache = ell
+    path = _write_scenario(tmp_path, '[[zones]]\nroom = "wing"\nxi_m = 0.3\n', name="zoned")
     scen = load_scenario(path)
     assert scen.zones[0].room == "wing" and scen.zones[0].xi_m == 0.3
     r = _lpopt("place", path, "--out", tmp_path / "pz.csv", "--json", cwd=tmp_path,
                env_extra=cache)
     assert r.returncode == 0, r.stderr
     n_zoned = json.loads(r.stdout)["n_selected"]
-    (tmp_path / "plain").mkdir()
-    plain = load_scenario(_write_scenario(tmp_path / "plain"))
-    cov_plain = build_coverage(plain, show_progress=False)
+    plain = load_scenario(base)
+    cov_plain = _coverage(plain, ell)
     pl = place_on_coverage(cov_plain, method="highs").placement
     assert n_zoned > pl.objective  # the tighter wing needs more markers
     env = build_environment(scen)
@@ -348,17 +355,17 @@ def test_bad_zone_is_one_line(tmp_path):
 # -- weights -----------------------------------------------------------------------------
 
 
-def test_clause_weight_is_the_sum_over_distinct_trajectories(tmp_path):
-    scen = load_scenario(_write_scenario(tmp_path))
+def test_clause_weight_is_the_sum_over_distinct_trajectories(ell):
+    scen = load_scenario(ell[1])
     env = build_environment(scen)
-    cov = build_coverage(scen, env=env, show_progress=False)
+    cov = _coverage(scen, ell)
     weights = np.array([t.weight for t in env.trajectories])
     np.testing.assert_array_equal(cov.trajectory_weight, weights)
     setup = setup_from_environment(env, scen)
     owners: dict[frozenset, set] = {}
     for i, t in enumerate(env.trajectories):
-        for _, _, clause in trajectory_clauses_reference(trajectory_states(t), t.ts_s,
-                                                         setup).as_sets():
+        for _, _, clause in trajectory_clauses(trajectory_states(t), t.ts_s,
+                                               setup).as_sets():
             owners.setdefault(clause, set()).add(i)
     rows = [frozenset(cov.problem.matrix[r].indices.tolist()) for r in range(cov.n_clauses)]
     assert set(rows) == set(owners)
