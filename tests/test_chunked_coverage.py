@@ -61,6 +61,11 @@ def _one_shot(scenario) -> CoverageResult:
     sub_idx = indices[np.repeat(kept_row, np.diff(indptr))]
     matrix = sp.csr_matrix((np.ones(sub_idx.shape[0], bool), sub_idx, sub_ptr),
                            shape=(keep.shape[0], int(setup.candidates.shape[0])))
+    # rows x distinct trajectories, from every raw clause at once
+    pairs = np.unique(np.stack([inverse.astype(np.int64), traj_of.astype(np.int64)]), axis=1)
+    pair_ptr = np.zeros(keep.shape[0] + 1, np.int64)
+    pair_ptr[1:] = np.cumsum(np.bincount(pairs[0], minlength=keep.shape[0]))
+    pair_traj = pairs[1].astype(np.int64)
     return CoverageResult(
         problem=CoverageProblem(matrix, name=scenario.name), candidates=setup.candidates,
         clause_trajectory=traj_of[keep].astype(np.int64),
@@ -68,7 +73,9 @@ def _one_shot(scenario) -> CoverageResult:
         clause_stop=stop_of[keep].astype(np.int64), clause_multiplicity=multiplicity,
         n_trajectories=n_traj, n_starts=int(sum(r.n_starts for r in results)),
         n_clauses_raw=n_raw, empty_clauses=tuple(empty), runtime_s=0.0,
-        scenario=scenario.to_dict())
+        scenario=scenario.to_dict(),
+        trajectory_weight=np.array([t.weight for t in env.trajectories], dtype=np.float64),
+        clause_traj_ptr=pair_ptr, clause_traj_idx=pair_traj)
 
 
 def _npz(cov: CoverageResult, path: Path) -> dict:

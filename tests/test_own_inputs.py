@@ -19,6 +19,8 @@ import pandas as pd
 import pytest
 
 from lpopt.coverage import (
+    ClauseJob,
+    build_coverage,
     setup_from_environment,
     trajectory_clauses,
     trajectory_clauses_reference,
@@ -372,6 +374,14 @@ def test_clause_weight_is_the_sum_over_distinct_trajectories(ell):
     want = np.array([sum(weights[i] for i in owners[c]) for c in rows])
     np.testing.assert_allclose(cov.clause_weight, want)
     assert (cov.clause_weight > 1).any() and (cov.clause_weight == 2).any()
+    # the incidence does not depend on how clause generation is cut into chunks: one chunk
+    # of all trajectories (merged inside the worker) against one chunk per trajectory
+    # (merged across chunks by the RowMerger)
+    one = ClauseJob(setup).run_chunk(0, env.trajectories)
+    per = build_coverage(scen, env=env, show_progress=False, chunk_steps=1)
+    for ptr, idx in ((one.traj_ptr, one.traj_idx), (per.clause_traj_ptr, per.clause_traj_idx)):
+        np.testing.assert_array_equal(ptr, cov.clause_traj_ptr)
+        np.testing.assert_array_equal(idx, cov.clause_traj_idx)
     # a trajectory is within xi iff all its clauses are satisfied
     sat = np.zeros(cov.n_clauses, bool)
     within = cov.trajectories_within(sat)
