@@ -10,7 +10,8 @@ Two methods, with the statuses of the cover solvers (:class:`~lpopt.solvers.Stat
 
 - ``highs``: the exact MIP ``max w.y  s.t.  A_i a >= need_i y_i,  sum a <= K,  a, y
   binary`` in highspy, warm-started from greedy; OPTIMAL with its bound, LIMIT_REACHED with
-  the best placement and HiGHS's upper bound when the time limit strikes;
+  the best placement and the smaller of HiGHS's upper bound and greedy's (below) when the
+  time limit strikes;
 - ``greedy``: K rounds of the column with the largest gain ``sum w_i / need_i`` over its
   still-unsatisfied rows (ties: lowest index). With every need 1 this is the classic
   (1 - 1/e)-approximation of maximum coverage (Nemhauser, Wolsey and Fisher 1978), so
@@ -287,6 +288,8 @@ def _highs_budget(problem, w, budget, active, g_sel, g_val, total, reachable, *,
     if integral:
         bound = math.floor(bound + 1e-6)
     bound = min(bound, reachable)
+    if np.all(problem.need[rows] == 1):  # greedy's certificate holds too: keep the smaller
+        bound = min(bound, g_val / _E_RATIO)
     sel, val = g_sel, g_val
     if int(hinfo.primal_solution_status) == int(highspy.SolutionStatus.kSolutionStatusFeasible):
         xa = np.asarray(h.getSolution().col_value)[:n_a] > 0.5
