@@ -280,9 +280,20 @@ def _propagate(F, Q, meas_ptr, meas_h, meas_var, start_step, start_P, xi2, suspe
     return stops, dominator, suspended_at, saved, clean
 
 
-@njit(cache=True)
 def violation_steps(F, Q, meas_ptr, meas_h, meas_var, P0, is_start, xi2):
-    """For every start q (``is_start[q]``), the first step k > q with f(P_k)^2 > xi2.
+    """For every start q (``is_start[q]``), the first step k > q with f(P_k)^2 > xi2[k].
+
+    ``xi2`` is a number (one bound) or one per step (``[[zones]]``); the compiled kernel
+    (:func:`_violation_steps`, documented there) always receives one per step.
+    """
+    xi2 = np.ascontiguousarray(np.broadcast_to(np.asarray(xi2, dtype=np.float64),
+                                               (F.shape[0],)))
+    return _violation_steps(F, Q, meas_ptr, meas_h, meas_var, P0, is_start, xi2)
+
+
+@njit(cache=True)
+def _violation_steps(F, Q, meas_ptr, meas_h, meas_var, P0, is_start, xi2):
+    """For every start q (``is_start[q]``), the first step k > q with f(P_k)^2 > xi2[k].
 
     The batched propagation of :func:`_propagate`, with an early end for starts whose answer
     is already known: when another active start q' (the newest one, or the oldest: in a

@@ -48,6 +48,7 @@ def _check(scenario, trajs):
         F, Q, ptr, H, var, P0, is_start, xi2 = _inputs(t, setup)
         starts, stops = _kernels.violation_steps(F, Q, ptr, H, var, P0, is_start, xi2)
         st = np.flatnonzero(is_start).astype(np.int64)
+        xi2 = np.full(F.shape[0], xi2)  # _propagate takes the bound per step ([[zones]])
         near2 = (1 - _kernels._BOUND_MARGIN) * xi2
         plain = _kernels._propagate(F, Q, ptr, H, var, st, np.ascontiguousarray(P0[st]), xi2,
                                     False, _kernels._BOUND_TOL, near2)[0]
@@ -103,6 +104,7 @@ def test_set_aside_start_is_propagated_again_when_its_bound_exceeds_xi():
     H, var = np.zeros((0, 5)), np.zeros(0)
     xi2 = 0.1005
     starts, stops = _kernels.violation_steps(F, Q, ptr, H, var, P0, is_start, xi2)
+    xi2 = np.full(K, xi2)  # _propagate takes the bound per step ([[zones]])
     _, dom, at, _, _ = _kernels._propagate(F, Q, ptr, H, var, starts,
                                            np.ascontiguousarray(P0[starts]), xi2, True,
                                            _kernels._BOUND_TOL, (1 - 1e-6) * xi2)
