@@ -64,9 +64,6 @@ METHODS: MappingProxyType = MappingProxyType({
     "greedy": _m(greedy, "greedy multicover on the reduced problem (most unsatisfied rows "
                  "per cost)", False),
     "greedy-prune": _m(greedy_prune, "greedy, then reverse delete of redundant picks", False),
-    "seed-greedy": _m(seed_greedy, "the seed's Sec. III-B greedy: on the raw clause matrix, "
-                      "identical clauses counted each time (row multiplicities), unreduced",
-                      False, SEED_GREEDY_OPTIONS, unreduced=True),
     "ilp": _m(ilp, "exact ILP modelled in cvxpy, solved by HiGHS", True, ILP_OPTIONS),
     "highs": _m(highs, "exact ILP built directly in highspy, warm-started from greedy or from "
                 "the Lagrangian method (its bound reported beside HiGHS's); the MIP's LP by "
@@ -77,6 +74,9 @@ METHODS: MappingProxyType = MappingProxyType({
                      "greedy, fixing, refinement and local search (anytime, certified "
                      "bound)", False,
                      LAGRANGIAN_OPTIONS),
+    "seed-greedy": _m(seed_greedy, "the seed's Sec. III-B greedy: on the raw clause matrix, "
+                      "identical clauses counted each time (row multiplicities), unreduced",
+                      False, SEED_GREEDY_OPTIONS, unreduced=True),
 })
 
 
