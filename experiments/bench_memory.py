@@ -115,6 +115,7 @@ def _cpu_s() -> float:
 
 def driver(scenario: str, workers: int, scheduler: str | None) -> None:
     """Build the environment, then the coverage; phases and figures as JSON lines."""
+    from lpopt.checks import release_free_memory
     from lpopt.coverage import build_coverage
     from lpopt.scenario import build_environment, load_scenario
 
@@ -124,6 +125,10 @@ def driver(scenario: str, workers: int, scheduler: str | None) -> None:
     env = build_environment(scen)
     env_s = time.perf_counter() - t0
     env_cpu_s = _cpu_s()
+    # build_coverage hands the heap the environment freed back to the OS before it starts
+    # its workers; do it before the phase switch so that the coverage peak is not a sample
+    # taken while a multi-GB heap is being released
+    release_free_memory()
     print(json.dumps({"phase": "coverage"}), flush=True)
     t0 = time.perf_counter()
     cpu0 = _cpu_s()
