@@ -200,6 +200,12 @@ def plot(df: pd.DataFrame, path: Path) -> None:
                  label=f"{cands} candidates, RSS sum")
         ax1.plot(sub["n_paths"], sub["peak_pss_coverage_gb"], "s--",
                  label=f"{cands} candidates, PSS sum")
+        if "snapshot_rss_gb" in sub:  # a reading taken by hand while both workers ran
+            snap = sub.dropna(subset=["snapshot_rss_gb"])
+            ax1.plot(snap["n_paths"], snap["snapshot_rss_gb"], "kx", ms=9,
+                     label="mid-run snapshot, RSS sum")
+            ax1.plot(snap["n_paths"], snap["snapshot_pss_gb"], "k+", ms=9,
+                     label="mid-run snapshot, PSS sum")
         ax2.plot(sub["n_paths"], sub["coverage_s"], "o-", label=f"{cands}: coverage")
         ax2.plot(sub["n_paths"], sub["env_s"], "s--", label=f"{cands}: environment")
     ax1.axhline(1.5, color="grey", lw=0.8, ls=":", label="1.5 GB criterion")
