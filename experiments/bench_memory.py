@@ -115,6 +115,7 @@ def _cpu_s() -> float:
 
 def driver(scenario: str, workers: int, scheduler: str | None) -> None:
     """Build the environment, then the coverage; phases and figures as JSON lines."""
+    from lpopt.checks import release_free_memory
     from lpopt.coverage import build_coverage
     from lpopt.scenario import build_environment, load_scenario
 
@@ -124,6 +125,10 @@ def driver(scenario: str, workers: int, scheduler: str | None) -> None:
     env = build_environment(scen)
     env_s = time.perf_counter() - t0
     env_cpu_s = _cpu_s()
+    # build_coverage hands the heap the environment freed back to the OS before it starts
+    # its workers; do it before the phase switch so that the coverage peak is not a sample
+    # taken while a multi-GB heap is being released
+    release_free_memory()
     print(json.dumps({"phase": "coverage"}), flush=True)
     t0 = time.perf_counter()
     cpu0 = _cpu_s()
@@ -195,6 +200,12 @@ def plot(df: pd.DataFrame, path: Path) -> None:
                  label=f"{cands} candidates, RSS sum")
         ax1.plot(sub["n_paths"], sub["peak_pss_coverage_gb"], "s--",
                  label=f"{cands} candidates, PSS sum")
+        if "snapshot_rss_gb" in sub:  # a reading taken by hand while both workers ran
+            snap = sub.dropna(subset=["snapshot_rss_gb"])
+            ax1.plot(snap["n_paths"], snap["snapshot_rss_gb"], "kx", ms=9,
+                     label="mid-run snapshot, RSS sum")
+            ax1.plot(snap["n_paths"], snap["snapshot_pss_gb"], "k+", ms=9,
+                     label="mid-run snapshot, PSS sum")
         ax2.plot(sub["n_paths"], sub["coverage_s"], "o-", label=f"{cands}: coverage")
         ax2.plot(sub["n_paths"], sub["env_s"], "s--", label=f"{cands}: environment")
     ax1.axhline(1.5, color="grey", lw=0.8, ls=":", label="1.5 GB criterion")
