@@ -96,6 +96,9 @@ def dask_client(scheduler: str, *, workers: int = 1) -> Iterator:
     try:
         yield client
     finally:
+        # the run's outcome is decided; what distributed logs while the cluster is torn down
+        # (comms closing under an interrupt, with tracebacks) is noise, not a result
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)
         with contextlib.suppress(Exception):
             client.close()
         if cluster is not None:
