@@ -6,7 +6,15 @@ import click
 
 from ..solvers import METHODS
 
-__all__ = ["method_option", "workers_option", "scheduler_option", "time_limit_option"]
+__all__ = ["method_option", "workers_option", "scheduler_option", "time_limit_option",
+           "rgbd_option", "json_option"]
+
+#: ``--rgbd/--no-rgbd``: None keeps the scenario's own sensor configuration.
+rgbd_option = click.option("--rgbd/--no-rgbd", default=None,
+                           help="Use the RGB-D wall measurements (default: as the scenario says).")
+#: ``--json``: exactly one JSON object on stdout.
+json_option = click.option("--json", "as_json", is_flag=True,
+                           help="Print exactly one JSON object on stdout.")
 
 
 class _MethodOption(click.Option):

@@ -31,12 +31,10 @@ from ..scenario import (
 from ..solvers import METHODS
 from ..solvers.budget import BUDGET_METHODS
 from . import EXIT_NO_PLACEMENT, EXIT_NO_SAFE_COVER, emit_json, main
+from ._options import json_option as _JSON
 from ._options import method_option, scheduler_option, time_limit_option, workers_option
+from ._options import rgbd_option as _RGBD
 
-_RGBD = click.option("--rgbd/--no-rgbd", default=None,
-                     help="Use the RGB-D wall measurements (default: as the scenario says).")
-_JSON = click.option("--json", "as_json", is_flag=True,
-                     help="Print exactly one JSON object on stdout.")
 _FORCE = click.option("--force", is_flag=True,
                       help="Replace an existing --out file of another kind (never an input).")
 

@@ -22,11 +22,8 @@ from ..scenario import (
 )
 from ..verify import scenario_mismatch, verify_placement
 from . import EXIT_VIOLATIONS, emit_json, main
-
-_RGBD = click.option("--rgbd/--no-rgbd", default=None,
-                     help="Use the RGB-D wall measurements (default: as the scenario says).")
-_JSON = click.option("--json", "as_json", is_flag=True,
-                     help="Print exactly one JSON object on stdout.")
+from ._options import json_option as _JSON
+from ._options import rgbd_option as _RGBD
 
 
 def _scenario(name: str, rgbd):
