@@ -1,4 +1,4 @@
-"""Room-to-room planning time against building size: shortest-path trees vs A* with landmarks.
+"""Room-to-room planning time against building size: shortest-path trees, A* with landmarks, portals.
 
 For generated offices of about 2k, 8k and 30k candidates (``lpopt generate office --size S
 --seed 0``) it builds ``--paths`` room-to-room trajectories twice in one process, side by
@@ -7,12 +7,17 @@ side:
 - ``trees``: one Dijkstra per start cell on the full planning grid, its predecessor array
   kept for later paths from the same cell (what ``room_trajectories`` did for every plan, and
   still does for planning graphs of at most ``_TREE_MAX_NODES`` nodes);
-- ``a*``: the current planner (A* per path with a 16-landmark heuristic above that size).
+- ``a*``: A* per path with a 16-landmark heuristic (the fallback above that size when the
+  rooms are too few for portals);
+- ``portals``: the current planner above that size (:mod:`lpopt.geometry.portals`): shortest
+  paths that cross between rooms only at portals, about one per metre of shared boundary;
+  its time includes building the portal graph, printed apart too.
 
-Both runs share one planning grid (its build time is printed apart), draw the same rooms and
+The runs share one planning grid (its build time is printed apart), draw the same rooms and
 cells, and must give trajectories that pass ``check_in_free_space``; the table gives the
-planning time of each, the ratio, and whether the two sets of trajectories are identical
-(they are on graphs below the threshold, where both are the tree planner). Then the whole
+planning time of each, the ratios, whether the trees and A* trajectories are identical (they
+are on graphs below the threshold, where both are the tree planner), and how much longer the
+portal trajectories are in total than the A* ones (shortest paths). Then the whole
 environment build (plan, candidates, grid, trajectories, checks) of ``--size 25000`` with
 1,000 paths is timed, the criterion of issue 13 (30 s)::
 
@@ -31,6 +36,7 @@ from lpopt.config import CameraConfig
 from lpopt.geometry import candidate_grid
 from lpopt.geometry import trajectories as T
 from lpopt.geometry.generate import generate_plan
+from lpopt.geometry.portals import PortalPlanner
 from lpopt.scenario import build_environment, scenario_from_mapping
 
 SIZES = (1600, 6500, 25000)
@@ -53,21 +59,26 @@ def _same(a, b) -> bool:
 
 def _plan_paths(plan, paths, mode):
     grid = T._planning_grid(plan, 0.2, 0.3, 2.0, 1.0)
-    limit = T._TREE_MAX_NODES
+    limit, stored = T._TREE_MAX_NODES, T._PORTAL_MAX_STORED
     try:
+        grid._portals = None
         if mode == "trees":
             T._TREE_MAX_NODES = len(grid.xy) + 1
             grid._pred = _CappedTrees()
         else:
             T._TREE_MAX_NODES = min(limit, len(grid.xy) - 1)
-            if grid._scratch is None:  # landmarks: part of the planning time
+            T._PORTAL_MAX_STORED = -1 if mode == "a*" else stored
+            if mode == "a*" and grid._scratch is None:  # landmarks: part of the planning time
                 grid.path_astar(0, 0)
         t0 = time.perf_counter()
         trajs = T.room_trajectories(plan, count=paths, seed=0)
         dt = time.perf_counter() - t0
+        if mode == "portals":
+            assert grid._portals, "the portal planner was not used"
     finally:
-        T._TREE_MAX_NODES = limit
+        T._TREE_MAX_NODES, T._PORTAL_MAX_STORED = limit, stored
         grid._pred = {}
+        grid._portals = None
     T.check_in_free_space(plan, trajs)
     return trajs, dt
 
@@ -82,8 +93,9 @@ def main() -> None:
     print(f"Room-to-room planning, {args.paths} paths, generated offices (seed 0), "
           f"0.2 m grid, clearance 0.3 m\n")
     print("| --size [m^2] | candidates | graph nodes | grid build [s] | landmarks [s] "
-          "| trees [s] | a* [s] | trees / a* | identical |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+          "| portal graph [s] | trees [s] | a* [s] | portals [s] | trees / a* "
+          "| a* / portals | trees = a* | length portals / a* |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|")
     for size in args.sizes:
         plan = generate_plan("office", size, 0, min_wall_length_m=0.3)
         n_cand = len(candidate_grid(plan, CameraConfig()))
@@ -93,14 +105,21 @@ def main() -> None:
         t0 = time.perf_counter()
         grid.path_astar(0, 0)  # builds the landmark distances (and compiles A* once)
         t_land = time.perf_counter() - t0
-        new, t_new = _plan_paths(plan, args.paths, "a*")
+        t0 = time.perf_counter()
+        PortalPlanner(grid.graph, grid.xy, grid.room)
+        t_portal = time.perf_counter() - t0
+        star, t_star = _plan_paths(plan, args.paths, "a*")
+        port, t_port = _plan_paths(plan, args.paths, "portals")
         if args.no_trees:
             old, t_old = None, float("nan")
         else:
             old, t_old = _plan_paths(plan, args.paths, "trees")
-        same = "-" if old is None else ("yes" if _same(old, new) else "no")
+        same = "-" if old is None else ("yes" if _same(old, star) else "no")
+        ratio = sum(t.length_m for t in port) / sum(t.length_m for t in star)
         print(f"| {size:g} | {n_cand} | {len(grid.xy)} | {t_grid:.2f} | {t_land:.2f} "
-              f"| {t_old:.1f} | {t_new:.1f} | {t_old / t_new:.1f} | {same} |", flush=True)
+              f"| {t_portal:.2f} | {t_old:.1f} | {t_star:.1f} | {t_port:.1f} "
+              f"| {t_old / t_star:.1f} | {t_star / t_port:.1f} | {same} | {ratio:.4f} |",
+              flush=True)
     scen = scenario_from_mapping(
         {"name": "office-25000", "floorplan": {"kind": "generated", "family": "office",
                                                "size_m2": 25000, "seed": 0},

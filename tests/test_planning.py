@@ -1,8 +1,9 @@
-"""Room-to-room planning on large graphs: A* with landmarks against Dijkstra, and the paths.
+"""Room-to-room planning on large graphs: portals and A* with landmarks against Dijkstra.
 
-Large planning graphs (more than ``_TREE_MAX_NODES`` nodes) plan every path with A*
-(docs/model.md, "Room-to-room planning at scale"); these tests force that planner on a small
-generated office by lowering the threshold, so they stay fast.
+Large planning graphs (more than ``_TREE_MAX_NODES`` nodes) plan every path through portals
+between rooms, or with A* where the rooms are too few (docs/model.md, "Room-to-room planning
+at scale"); these tests force those planners on a small generated office by lowering the
+threshold, so they stay fast.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from scipy.sparse import csgraph
 
 from lpopt.geometry import trajectories as T
 from lpopt.geometry.generate import generate_plan
+from lpopt.geometry.portals import PortalPlanner
 
 
 @pytest.fixture(scope="module")
@@ -62,12 +64,18 @@ def test_astar_landmark_bounds_are_admissible(grid):
     assert np.all(np.maximum(h_land, h_line) <= d[v] * (1 + 1e-12))
 
 
-def test_large_graph_planner_gives_valid_seeded_paths(plan, grid, monkeypatch):
+@pytest.mark.parametrize("max_stored", [64, 0], ids=["portals", "astar"])
+def test_large_graph_planner_gives_valid_seeded_paths(plan, grid, monkeypatch, max_stored):
     monkeypatch.setattr(T, "_TREE_MAX_NODES", 1000)
+    monkeypatch.setattr(T, "_PORTAL_MAX_STORED", max_stored)
+    monkeypatch.setattr(grid, "_portals", None)
     assert len(grid.xy) > T._TREE_MAX_NODES
+    expanded = grid.n_expanded
     a = T.room_trajectories(plan, count=40, seed=4)
     b = T.room_trajectories(plan, count=40, seed=4)
     assert len(a) == 40 and not grid._pred  # no tree was built
+    assert (grid._portals is False) == (max_stored == 0)
+    assert (grid.n_expanded > expanded) == (max_stored == 0)  # A* ran only when chosen
     assert all(np.array_equal(x.xy, y.xy) and np.array_equal(x.omega, y.omega)
                for x, y in zip(a, b))
     T.check_in_free_space(plan, a)
@@ -103,3 +111,69 @@ def test_room_of_matches_a_pass_per_room(plan):
         for i in range(plan.n_rooms - 1, -1, -1):
             want[shapely.intersects_xy(plan.rooms[i].polygon, xy[:, 0], xy[:, 1])] = i
         assert np.array_equal(plan.room_of(xy), want)
+
+
+def _portal_only_graph(grid, planner):
+    # the planning graph without the crossing edges that are not portals
+    coo = grid.graph.tocoo()
+    reg = planner.region
+    pe = planner.portal_edges
+    key = np.minimum(coo.row, coo.col).astype(np.int64) * len(grid.xy) + np.maximum(coo.row,
+                                                                                    coo.col)
+    pkey = pe.min(axis=1).astype(np.int64) * len(grid.xy) + pe.max(axis=1)
+    keep = (reg[coo.row] == reg[coo.col]) | np.isin(key, pkey)
+    from scipy import sparse  # noqa: PLC0415 (test helper)
+    return sparse.csr_matrix((coo.data[keep], (coo.row[keep], coo.col[keep])),
+                             shape=grid.graph.shape)
+
+
+def test_portal_paths_are_shortest_through_portals(grid):
+    # the portal planner's path is a real path of the graph and exactly as long as Dijkstra's
+    # on the graph whose only crossings between regions are the portals; and close to the
+    # unconstrained shortest path (a door's middle instead of its best cell)
+    planner = PortalPlanner(grid.graph, grid.xy, grid.room)
+    assert 0 < planner.n_portals < planner.n_crossing
+    g2 = _portal_only_graph(grid, planner)
+    main = np.bincount(grid.component).argmax()
+    cells = np.flatnonzero(grid.component == main)
+    rng = np.random.default_rng(5)
+    ratios = []
+    for _ in range(60):
+        s, t = (int(v) for v in rng.choice(cells, 2, replace=False))
+        nodes = planner.path(s, t)
+        assert nodes[0] == s and nodes[-1] == t
+        w = np.array([grid.graph[a, b] for a, b in zip(nodes[:-1], nodes[1:])])
+        assert np.all(w > 0)  # consecutive nodes are neighbours
+        constrained = csgraph.dijkstra(g2, directed=True, indices=s)[t]
+        assert w.sum() == pytest.approx(constrained, rel=1e-12)
+        ratios.append(w.sum() / csgraph.dijkstra(grid.graph, directed=True, indices=s)[t])
+    assert min(ratios) >= 1 - 1e-12 and np.median(ratios) < 1.03
+
+
+def test_portals_keep_every_region_pair_connected(grid):
+    # every pair of regions that touch keeps a portal, so no room is cut off
+    planner = PortalPlanner(grid.graph, grid.xy, grid.room)
+    coo = grid.graph.tocoo()
+    reg = planner.region
+    cross = reg[coo.row] != reg[coo.col]
+    touching = {tuple(sorted(p)) for p in zip(reg[coo.row][cross], reg[coo.col][cross])}
+    kept = {tuple(sorted(p)) for p in reg[planner.portal_edges]}
+    assert touching == kept
+    n_all = csgraph.connected_components(grid.graph, directed=False)[0]
+    n_kept = csgraph.connected_components(_portal_only_graph(grid, planner), directed=False)[0]
+    assert n_all == n_kept
+
+
+def test_portal_path_inside_one_region_and_unreachable(grid):
+    planner = PortalPlanner(grid.graph, grid.xy, grid.room)
+    big = np.bincount(planner.region).argmax()
+    cells = np.flatnonzero(planner.region == big)
+    s, t = int(cells[0]), int(cells[-1])
+    nodes = planner.path(s, t)
+    cost = sum(grid.graph[a, b] for a, b in zip(nodes[:-1], nodes[1:]))
+    assert cost == pytest.approx(csgraph.dijkstra(grid.graph, directed=True, indices=s)[t],
+                                 rel=0.05)
+    assert np.array_equal(planner.path(s, s), [s])
+    other = np.flatnonzero(grid.component != grid.component[s])
+    if len(other):
+        assert planner.path(s, int(other[0])) is None

@@ -39,6 +39,7 @@ from .._io import atomic_open
 from .._lazy import njit
 from ..errors import InputError
 from .floorplan import FloorPlan
+from .portals import PortalPlanner
 
 __all__ = ["Trajectory", "unicycle_displacement", "kinematic_residual", "straight_trajectories", "room_trajectories",
            "room_reachability", "check_in_free_space", "LaneGraph", "lane_trajectories",
@@ -375,6 +376,9 @@ _N_LANDMARKS = 16
 #: the two cost the same for 1,000 paths (32.6k nodes, the 2,000 m^2 office: 445 trees vs 16
 #: landmark trees and 1,000 A* runs, measured in experiments/bench_planning.py).
 _TREE_MAX_NODES = 50_000
+#: Larger graphs plan through portals between rooms (:mod:`lpopt.geometry.portals`) unless its
+#: region distances would exceed this many per node (then A* with landmarks).
+_PORTAL_MAX_STORED = 64
 
 
 class _PlanningGrid:
@@ -492,6 +496,7 @@ class _PlanningGrid:
         self.n_components, self.component = csgraph.connected_components(self.graph,
                                                                           directed=False)
         self._pred: dict[int, np.ndarray] = {}
+        self._portals: PortalPlanner | bool | None = None
         log.debug("planning grid: %d cells of %.3g m, %d sub-cells of %.3g m in %d refined "
                   "cells, %d edges, %d components", n_coarse, resolution_m, self.n_fine,
                   resolution_m / k, int(refined.sum()), len(key), self.n_components)
@@ -642,12 +647,27 @@ class _PlanningGrid:
 
         Graphs of at most :data:`_TREE_MAX_NODES` nodes: one Dijkstra per source, its
         predecessor array kept for every later path from that source (room trajectories
-        start from a small pool of cells). Larger graphs: one A* per path with the landmark
-        heuristic (:meth:`path_astar`), whose cost grows with the part of the building
-        between the two ends, not with the building.
+        start from a small pool of cells). Larger graphs: the shortest path among those that
+        cross between rooms only at portals (:class:`lpopt.geometry.portals.PortalPlanner`:
+        about one per metre of a room's boundary, so one per door), whose work grows with the
+        doors, not with paths times the building; A* with the landmark heuristic
+        (:meth:`path_astar`) where the rooms are too few for that to pay.
         """
         if len(self.xy) > _TREE_MAX_NODES:
-            return self.path_astar(source, target)
+            if self._portals is None:
+                planner = PortalPlanner(self.graph, self.xy, self.room)
+                # a region with many portals and many nodes (a vast hall, a plan without
+                # rooms) would store portals x nodes distances: A* then
+                self._portals = planner if planner.n_stored <= _PORTAL_MAX_STORED * \
+                    len(self.xy) else False
+                log.info("large planning graph (%d nodes): %s (%d regions, %d portals, "
+                         "%d distances stored)", len(self.xy),
+                         "portal planner" if self._portals else "A* (too many portals)",
+                         planner.n_regions, planner.n_portals, planner.n_stored)
+            if self._portals is False:
+                return self.path_astar(source, target)
+            nodes = self._portals.path(source, target)
+            return None if nodes is None else self.xy[nodes]
         pred = self._pred.get(source)
         if pred is None:
             _, pred = csgraph.dijkstra(self.graph, directed=True, indices=source,
