@@ -88,7 +88,10 @@ def main() -> None:
     ap.add_argument("--sizes", type=float, nargs="*", default=SIZES)
     ap.add_argument("--paths", type=int, default=1000)
     ap.add_argument("--no-trees", action="store_true",
-                    help="skip the tree planner (minutes on the largest office)")
+                    help="skip the tree planner everywhere")
+    ap.add_argument("--trees-max-nodes", type=int, default=150_000,
+                    help="skip the tree planner on larger graphs (minutes and GBs on the "
+                         "31k-candidate office's 407k nodes)")
     args = ap.parse_args()
     print(f"Room-to-room planning, {args.paths} paths, generated offices (seed 0), "
           f"0.2 m grid, clearance 0.3 m\n")
@@ -110,7 +113,7 @@ def main() -> None:
         t_portal = time.perf_counter() - t0
         star, t_star = _plan_paths(plan, args.paths, "a*")
         port, t_port = _plan_paths(plan, args.paths, "portals")
-        if args.no_trees:
+        if args.no_trees or len(grid.xy) > args.trees_max_nodes:
             old, t_old = None, float("nan")
         else:
             old, t_old = _plan_paths(plan, args.paths, "trees")

@@ -92,6 +92,14 @@ _BOUND_MARGIN = 1e-6
 #: Steps between two bound checks (each compares every active start with the newest and
 #: the oldest one; every step would cost the trajectories that do exceed xi about 10 %).
 _CHECK_EVERY = 8
+#: Envelope starts (``suspend=2``): at a check, the active starts within ``_ENVELOPE_EPS xi^2``
+#: (Gershgorin bound of the largest eigenvalue of their difference) of the widest one are
+#: bounded by one new start ``P_widest + eps I`` and leave the batch, provided the envelope's
+#: f stays below ``_ENVELOPE_ROOM xi^2``; the envelope is then propagated in their stead.
+_ENVELOPE_EPS = 1e-3
+_ENVELOPE_ROOM = 0.25
+#: Fewest starts an envelope replaces (besides the widest one).
+_ENVELOPE_MIN = 2
 
 
 @njit(cache=True)
@@ -124,6 +132,84 @@ def _bounded_by(P, a, b, tol, D):
     return True
 
 
+@njit(cache=True)
+def _envelope(P, n, slot_of, saved, dominator, suspended_at, k, xi2_k, env_slot, tol, D):
+    """Replace the active starts close to the widest one by one envelope start.
+
+    The widest active start w (largest trace) and every active start a with
+    ``lambda_max(P_a - P_w) <= _ENVELOPE_EPS xi2_k`` (Gershgorin bound ``r_a``) are bounded by
+    ``E = P_w + eps I``, ``eps`` the largest ``r_a`` (a little more, for rounding): they are
+    set aside with E as their dominator, and E takes a column, its slot ``env_slot``. Done
+    only when at least ``_ENVELOPE_MIN`` starts besides w are replaced and
+    ``f(E) = f(P_w) + eps`` stays below ``_ENVELOPE_ROOM xi2_k``. Returns the new number of
+    active columns; E, when made, is the last one.
+    """
+    w = 0
+    best = -1.0
+    for a in range(n):
+        tr = P[0, a] + P[6, a] + P[12, a] + P[18, a] + P[24, a]
+        if tr > best:
+            best, w = tr, a
+    cap = _ENVELOPE_EPS * xi2_k
+    s = P[0, w]
+    for i in range(1, 5):
+        if P[6 * i, w] > s:
+            s = P[6 * i, w]
+    eps = 0.0
+    take = np.zeros(n, np.bool_)
+    n_take = 0
+    for a in range(n):
+        if a == w:
+            continue
+        r_max = -np.inf
+        for i in range(5):
+            r = P[6 * i, a] - P[6 * i, w]
+            for j in range(5):
+                if j != i:
+                    r += abs(P[5 * i + j, a] - P[5 * i + j, w])
+            if r > r_max:
+                r_max = r
+        if r_max <= cap:
+            take[a] = True
+            n_take += 1
+            if r_max > eps:
+                eps = r_max
+    if n_take < _ENVELOPE_MIN:
+        return n
+    eps = eps * (1.0 + 1e-9) + tol * s
+    half = 0.5 * (P[0, w] - P[6, w])
+    lam = 0.5 * (P[0, w] + P[6, w]) + np.sqrt(half * half + P[1, w] * P[1, w])
+    if not lam + eps < _ENVELOPE_ROOM * xi2_k:
+        return n
+    take[w] = True
+    # the envelope's covariance, in the scratch D, before columns move
+    for i in range(5):
+        for j in range(5):
+            D[i, j] = P[5 * i + j, w]
+        D[i, i] += eps
+    a = 0
+    m = n
+    keep = 0
+    for a in range(m):
+        if take[a]:
+            i = slot_of[a]
+            for e in range(25):
+                saved[i, e] = P[e, a]
+            dominator[i] = env_slot
+            suspended_at[i] = k
+        else:
+            if keep != a:
+                for e in range(25):
+                    P[e, keep] = P[e, a]
+                slot_of[keep] = slot_of[a]
+            keep += 1
+    for i in range(5):
+        for j in range(5):
+            P[5 * i + j, keep] = D[i, j]
+    slot_of[keep] = env_slot
+    return keep + 1
+
+
 @njit(cache=True, fastmath={"contract", "arcp", "nsz"})
 def _propagate(F, Q, meas_ptr, meas_h, meas_var, start_step, start_P, xi2, suspend, tol,
                near2):
@@ -145,17 +231,22 @@ def _propagate(F, Q, meas_ptr, meas_h, meas_var, start_step, start_P, xi2, suspe
     """
     K = F.shape[0]
     n_starts = start_step.shape[0]
-    stops = np.full(n_starts, -1, np.int64)
-    dominator = np.full(n_starts, -1, np.int64)
-    suspended_at = np.full(n_starts, -1, np.int64)
-    saved = np.zeros((n_starts, 25))
-    clean = np.ones(n_starts, np.bool_)
+    # envelope starts are numbered n_starts, n_starts + 1, ... (one per check at most)
+    n_env_cap = K // _CHECK_EVERY + 2 if suspend >= 2 else 0
+    tot = n_starts + n_env_cap
+    stops = np.full(tot, -1, np.int64)
+    dominator = np.full(tot, -1, np.int64)
+    suspended_at = np.full(tot, -1, np.int64)
+    saved = np.zeros((tot, 25))
+    clean = np.ones(tot, np.bool_)
     D = np.empty((5, 5))
-    P = np.empty((25, max(n_starts, 1)))
-    T = np.empty((25, max(n_starts, 1)))
-    Ph = np.empty((5, max(n_starts, 1)))
-    inv = np.empty(max(n_starts, 1))
-    slot_of = np.empty(n_starts, np.int64)  # active column -> start number
+    width = max(n_starts + 1, 1)
+    P = np.empty((25, width))
+    T = np.empty((25, width))
+    Ph = np.empty((5, width))
+    inv = np.empty(width)
+    slot_of = np.empty(width, np.int64)  # active column -> start number
+    n_env = 0
     n = 0
     next_start = 0
     ei = np.empty(25, np.int64)
@@ -236,17 +327,21 @@ def _propagate(F, Q, meas_ptr, meas_h, meas_var, start_step, start_P, xi2, suspe
                         slot_of[a] = slot_of[n]
                 else:
                     a += 1
-            if suspend and n > 2 and k % _CHECK_EVERY == 0:
-                newest = 0
-                oldest = 0
-                for a in range(1, n):
-                    if slot_of[a] > slot_of[newest]:
-                        newest = a
-                    if slot_of[a] < slot_of[oldest]:
-                        oldest = a
-                s_new, s_old = slot_of[newest], slot_of[oldest]
+            if suspend >= 1 and n > 2 and k % _CHECK_EVERY == 0:
+                # the newest and the oldest of the real starts (envelopes are neither)
+                newest = -1
+                oldest = -1
+                for a in range(n):
+                    if slot_of[a] < n_starts:
+                        if newest < 0 or slot_of[a] > slot_of[newest]:
+                            newest = a
+                        if oldest < 0 or slot_of[a] < slot_of[oldest]:
+                            oldest = a
+                s_new, s_old = -1, -1
+                if newest >= 0:
+                    s_new, s_old = slot_of[newest], slot_of[oldest]
                 a = 0
-                while a < n:
+                while a < n and newest >= 0:
                     i = slot_of[a]
                     by = -1
                     if i != s_new and i != s_old:
@@ -270,6 +365,12 @@ def _propagate(F, Q, meas_ptr, meas_h, meas_var, start_step, start_P, xi2, suspe
                                 oldest = a
                     else:
                         a += 1
+            if suspend >= 2 and n > _ENVELOPE_MIN and k % _CHECK_EVERY == 0 \
+                    and n_env < n_env_cap:
+                n = _envelope(P, n, slot_of, saved, dominator, suspended_at, k, xi2[k],
+                              n_starts + n_env, tol, D)
+                if slot_of[n - 1] == n_starts + n_env:
+                    n_env += 1
         while next_start < n_starts and start_step[next_start] == k:
             for r in range(5):
                 for c in range(5):
@@ -304,9 +405,11 @@ def _violation_steps(F, Q, meas_ptr, meas_h, meas_var, P0, is_start, xi2):
     state; at the end, a set-aside start whose bounding chain reached the end of the
     trajectory staying below ``(1 - _BOUND_MARGIN) xi2`` emits nothing, and every other one
     is propagated again from its saved state (a second pass, the same arithmetic), so the
-    result is the one of the plain batched loop. This removes the O(K^2) work of
-    trajectories that never exceed xi (typical with RGB-D: a new start bounds the older ones
-    within a few steps), while starts that do exceed xi cost what they cost before.
+    result is the one of the plain batched loop. Envelope starts (:func:`_envelope`) bound
+    groups of close starts at once where no active start bounds them yet (the corridor with
+    RGB-D, whose starts converge slowly): they join the bounding chains. This removes the
+    O(K^2) work of trajectories that never exceed xi (typical with RGB-D), while starts that
+    do exceed xi cost about what they cost before (docs/model.md, "Early end of a start").
 
     Parameters
     ----------
@@ -339,28 +442,44 @@ def _violation_steps(F, Q, meas_ptr, meas_h, meas_var, P0, is_start, xi2):
         start_P[i] = P0[starts[i]]
     near2 = (1.0 - _BOUND_MARGIN) * xi2  # per step, like xi2
     stops, dominator, suspended_at, saved, clean = _propagate(
-        F, Q, meas_ptr, meas_h, meas_var, starts, start_P, xi2, True, _BOUND_TOL, near2)
-    # chain_ok[i]: i and every start bounding it stayed below near2 while active, and the
-    # last of the chain reached the end of the trajectory. A start's dominator was active
-    # when it was set aside, so it is set aside later or never: resolve in that order.
-    key = np.where(dominator >= 0, suspended_at, F.shape[0])
-    order = np.argsort(-key, kind="mergesort")
-    chain_ok = np.zeros(S, np.bool_)
-    n_again = 0
-    for i in order:
-        d = dominator[i]
-        if d < 0:
-            chain_ok[i] = clean[i] and stops[i] < 0
+        F, Q, meas_ptr, meas_h, meas_var, starts, start_P, xi2, 2, _BOUND_TOL, near2)
+    # chain_ok[i]: i and every start bounding it (real or envelope) stayed below near2 while
+    # active, and the last of the chain reached the end of the trajectory
+    tot = stops.shape[0]
+    state = np.zeros(tot, np.int8)  # 0 unknown, 1 ok, 2 not ok
+    path = np.empty(tot, np.int64)
+    for i0 in range(tot):
+        if state[i0] != 0:
+            continue
+        m = 0
+        i = i0
+        while state[i] == 0:
+            path[m] = i
+            m += 1
+            d = dominator[i]
+            if d < 0:
+                break
+            i = d
+        # the first known state on the chain (or the root's own outcome) decides downwards
+        if state[i] != 0:
+            ok = state[i] == 1
         else:
-            chain_ok[i] = clean[i] and chain_ok[d]
-            if not chain_ok[d]:
-                n_again += 1
+            ok = clean[i] and stops[i] < 0
+        for t in range(m - 1, -1, -1):
+            j = path[t]
+            ok = ok and clean[j]
+            state[j] = 1 if ok else 2
+    n_again = 0
+    for i in range(S):
+        d = dominator[i]
+        if d >= 0 and state[d] != 1:
+            n_again += 1
     if n_again:
         again = np.empty(n_again, np.int64)
         j = 0
         for i in range(S):
             d = dominator[i]
-            if d >= 0 and not chain_ok[d]:
+            if d >= 0 and state[d] != 1:
                 again[j] = i
                 j += 1
         order = np.argsort(suspended_at[again], kind="mergesort")
@@ -371,9 +490,10 @@ def _violation_steps(F, Q, meas_ptr, meas_h, meas_var, P0, is_start, xi2):
             for e in range(25):
                 P2[j, e // 5, e % 5] = saved[again[j], e]
         stops2, _, _, _, _ = _propagate(F, Q, meas_ptr, meas_h, meas_var, step2, P2, xi2,
-                                        False, _BOUND_TOL, near2)
+                                        0, _BOUND_TOL, near2)
         for j in range(n_again):
             stops[again[j]] = stops2[j]
+    stops = stops[:S].copy()
     return starts, stops
 
 

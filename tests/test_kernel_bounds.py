@@ -21,7 +21,7 @@ from lpopt.sensors.ekf import reset_covariances, trajectory_states
 from lpopt.sensors.linearise import linearise
 from lpopt.sensors.visibility import visible_candidates
 
-SEEN = {"set_aside": 0, "decided": 0, "again": 0}
+SEEN = {"set_aside": 0, "decided": 0, "again": 0, "enveloped": 0}
 
 
 def _inputs(traj, setup):
@@ -62,6 +62,10 @@ def _check(scenario, trajs):
         SEEN["set_aside"] += int(aside.sum())
         SEEN["decided"] += int((aside & (plain < 0)).sum())
         SEEN["again"] += int((aside & (plain >= 0)).sum())
+        # the envelope starts of violation_steps (suspend=2): slots past the real starts
+        dom2 = _kernels._propagate(F, Q, ptr, H, var, st, np.ascontiguousarray(P0[st]), xi2, 2,
+                                   _kernels._BOUND_TOL, near2)[1]
+        SEEN["enveloped"] += int((dom2[:len(st)] >= len(st)).sum())
 
 
 @pytest.mark.parametrize("rgbd", [False, True])
@@ -86,6 +90,48 @@ def test_set_aside_starts_were_decided_on_real_paths():
     # runs after the parametrised cases above (file order): with RGB-D most starts are
     # decided without being propagated to the end
     assert SEEN["decided"] > 1000, SEEN
+    assert SEEN["enveloped"] > 100, SEEN
+
+
+def _random_spd(rng, n, scale):
+    a = rng.normal(size=(n, 5, 5)) * scale
+    return a @ a.transpose(0, 2, 1) + 1e-6 * np.eye(5)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_envelope_bounds_every_start_it_replaces(seed):
+    # P_E - P_a is positive semidefinite for every start a the envelope replaces, the
+    # starts it does not replace keep their columns and states, and f(E) leaves room below xi
+    rng = np.random.default_rng(seed)
+    n = 12
+    base = _random_spd(rng, 1, 0.05)[0]
+    near = base + _random_spd(rng, n, 1e-3 * rng.uniform(0.05, 2.0, size=(n, 1, 1)))
+    near[::3] = base - 1e-3 * _random_spd(rng, len(near[::3]), 0.02)  # some narrower
+    for a in near[::3]:
+        w, v = np.linalg.eigh(a)
+        a[:] = (v * np.maximum(w, 1e-9)) @ v.T
+    P = np.zeros((25, n + 1))
+    P[:, :n] = near.reshape(n, 25).T
+    before = P.copy()
+    slot_of = np.arange(n + 1)
+    saved = np.zeros((n + 1, 25))
+    dom = np.full(n + 1, -1)
+    at = np.full(n + 1, -1)
+    xi2 = 1.0
+    m = _kernels._envelope(P, n, slot_of, saved, dom, at, 40, xi2, n, _kernels._BOUND_TOL,
+                           np.empty((5, 5)))
+    taken = np.flatnonzero(dom[:n] == n)
+    assert m < n  # these starts are close enough and well below xi: an envelope is made
+    E = P[:, m - 1].reshape(5, 5)
+    assert slot_of[m - 1] == n and len(taken) >= _kernels._ENVELOPE_MIN + 1
+    for i in taken:
+        assert at[i] == 40 and np.array_equal(saved[i], before[:, i])
+        assert np.linalg.eigvalsh(E - near[i]).min() >= -1e-15
+    kept = sorted(slot_of[:m - 1].tolist())
+    assert kept == sorted(set(range(n)) - set(taken.tolist()))
+    for c in range(m - 1):
+        assert np.array_equal(P[:, c], before[:, slot_of[c]])
+    assert np.linalg.eigvalsh(E[:2, :2]).max() < _kernels._ENVELOPE_ROOM * xi2
 
 
 def test_set_aside_start_is_propagated_again_when_its_bound_exceeds_xi():
@@ -111,3 +157,21 @@ def test_set_aside_start_is_propagated_again_when_its_bound_exceeds_xi():
     assert dom.tolist() == [-1, 2, -1] and at[1] == 8  # start 1 set aside under start 2
     # by hand: start q exceeds at the first k with P0[q] + (k - q) 1e-3 > xi2
     assert stops.tolist() == [100, 101, 98]
+
+
+@pytest.mark.parametrize("case", ["apart", "no_room"])
+def test_no_envelope_when_starts_are_apart_or_near_xi(case):
+    # starts farther apart than _ENVELOPE_EPS xi^2, or an envelope too close to xi: nothing
+    # is set aside and no column moves
+    rng = np.random.default_rng(7)
+    n = 8
+    base = _random_spd(rng, 1, 0.05)[0]
+    near = base + _random_spd(rng, n, 0.2 if case == "apart" else 1e-4)
+    P = np.zeros((25, n + 1))
+    P[:, :n] = near.reshape(n, 25).T
+    before = P.copy()
+    dom = np.full(n + 1, -1)
+    xi2 = 1.0 if case == "apart" else 0.5 * np.linalg.eigvalsh(near[:, :2, :2]).max()
+    m = _kernels._envelope(P, n, np.arange(n + 1), np.zeros((n + 1, 25)), dom,
+                           np.full(n + 1, -1), 40, xi2, n, _kernels._BOUND_TOL, np.empty((5, 5)))
+    assert m == n and (dom == -1).all() and np.array_equal(P, before)
