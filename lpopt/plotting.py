@@ -508,7 +508,14 @@ def plot_trace(env, trace, landmarks_xy, *, title: str | None = None):
     ax, axm = fig.subplots(2, 1, height_ratios=[3.6, plan_h])
     t, f = trace.t_s, trace.uncertainty_m
     ax.plot(t, f, "-", color="tab:blue", lw=1.0, label="f(P)")
-    ax.axhline(trace.xi_m, color="tab:red", ls="--", lw=1.0, label=f"xi = {trace.xi_m:g} m")
+    xi_steps = getattr(trace, "xi_steps_m", None)
+    if xi_steps is None:
+        ax.axhline(trace.xi_m, color="tab:red", ls="--", lw=1.0, label=f"xi = {trace.xi_m:g} m")
+        xi_top = trace.xi_m
+    else:  # [[zones]]: the bound of every step
+        ax.step(t, xi_steps, where="post", color="tab:red", ls="--", lw=1.0,
+                label=f"xi per zone ({float(np.min(xi_steps)):g}-{float(np.max(xi_steps)):g} m)")
+        xi_top = float(np.max(xi_steps))
     steps = np.unique(trace.detection_steps)
     if steps.size:
         ax.plot(t[steps], f[steps], "v", color="tab:green", ms=4, zorder=5,
@@ -520,7 +527,7 @@ def plot_trace(env, trace, landmarks_xy, *, title: str | None = None):
                 zorder=6, label=f"first above xi: t = {fv['t_s']:.1f} s")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("f(P) [m]")
-    ax.set_ylim(0, max(float(np.max(f)) if f.size else 0.0, trace.xi_m) * 1.12)
+    ax.set_ylim(0, max(float(np.max(f)) if f.size else 0.0, xi_top) * 1.12)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="best", framealpha=0.9)
     if title is None:

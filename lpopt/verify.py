@@ -269,8 +269,12 @@ class Trace:
         Every (step, landmark row) sighting, in step order; the step's f(P) is after the
         camera update.
     xi_m : float
+        The scenario's ``[placement] xi_m``.
     first_violation : dict or None
         As :attr:`TrajectoryCheck.first_violation`.
+    xi_steps_m : (K,) float or None
+        The bound at every step where ``[[zones]]`` make it vary along the trajectory; None
+        when it is ``xi_m`` everywhere.
     """
 
     trajectory: int
@@ -281,6 +285,7 @@ class Trace:
     detection_landmarks: np.ndarray
     xi_m: float
     first_violation: dict | None
+    xi_steps_m: np.ndarray | None = None
 
 
 def trace_trajectory(scenario: Scenario, landmarks_xy, trajectory: int, *,
@@ -322,7 +327,9 @@ def trace_trajectory(scenario: Scenario, landmarks_xy, trajectory: int, *,
     order = np.argsort(prop.steps, kind="stable")
     return Trace(int(trajectory), np.arange(prop.K) * float(traj.ts_s), f_all,
                  np.asarray(traj.xy, dtype=float), prop.steps[order], prop.landmarks[order], xi,
-                 _first_violation(f_all, xi_k, prop.states, traj.ts_s))
+                 _first_violation(f_all, xi_k, prop.states, traj.ts_s),
+                 None if np.all(np.asarray(xi_k) == xi) else
+                 np.broadcast_to(np.asarray(xi_k, dtype=float), (prop.K,)).copy())
 
 
 # Sections of a scenario that must agree between the scenario a placement was made for and

@@ -389,3 +389,26 @@ def test_clause_weight_is_the_sum_over_distinct_trajectories(ell):
     mine = [r for r, c in enumerate(rows) if 2 in owners[c]]
     sat[mine] = True
     assert cov.trajectories_within(sat).tolist() == [False, False, True]
+
+
+def test_trace_and_its_plot_show_the_zone_bound(ell):
+    # the trace of a path through the tighter wing carries the per-step bound, and its plot
+    # draws that bound (not the scenario's single xi_m); without zones it carries none
+    from lpopt.plotting import plot_trace  # noqa: PLC0415 (matplotlib: only this test)
+    from lpopt.verify import trace_trajectory  # noqa: PLC0415
+
+    tmp_path, base, _ = ell
+    path = _write_scenario(tmp_path, '[[zones]]\nroom = "wing"\nxi_m = 0.3\n', name="zoned")
+    scen = load_scenario(path)
+    env = build_environment(scen)
+    k = next(i for i, t in enumerate(env.trajectories) if t.name == "to_wing")
+    tr = trace_trajectory(scen, np.zeros((0, 2)), k, env=env)
+    assert tr.xi_steps_m is not None and tr.xi_steps_m.shape == tr.t_s.shape
+    assert tr.xi_steps_m.min() == 0.3 and tr.xi_steps_m.max() == scen.placement.xi_m
+    assert tr.first_violation["xi_m"] == tr.xi_steps_m[tr.first_violation["step"]]
+    fig = plot_trace(env, tr, np.zeros((0, 2)))
+    ax = fig.axes[0]
+    bound = [ln for ln in ax.get_lines() if ln.get_label().startswith("xi per zone")]
+    assert len(bound) == 1 and set(np.round(bound[0].get_ydata(), 9)) == {0.3, scen.placement.xi_m}
+    plain = trace_trajectory(load_scenario(base), np.zeros((0, 2)), k)
+    assert plain.xi_steps_m is None
