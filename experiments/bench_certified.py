@@ -133,8 +133,9 @@ def table(rows) -> str:
                      f"{'' if gap is None else f'{gap:.2f}':>6} {r['time_s']:7.1f} "
                      f"{r['time_limit_s']:5.0f}  {r['status']}")
     ok = [r for r in rows if r["time_limit_s"] <= 120 + 1e-9]
-    met = [r for r in ok if r["certified_gap_pct"] is not None
-           and r["certified_gap_pct"] <= 1.0 + 1e-9]
+    # a proven optimum is certified whatever its count (0 markers has no relative gap)
+    met = [r for r in ok if r["status"] == "OPTIMAL" or (r["certified_gap_pct"] is not None
+                                                         and r["certified_gap_pct"] <= 1.0 + 1e-9)]
     lines.append(f"certified gap <= 1% within 120 s: {len(met)}/{len(ok)} solves")
     return "\n".join(lines)
 
