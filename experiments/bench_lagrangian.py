@@ -44,13 +44,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_orlib import load_best_known  # the same optima.csv reader (this folder)
 
 from lpopt._io import atomic_open
 from lpopt.orlib import read_orlib
 from lpopt.problem import CoverageProblem, check_feasible
 from lpopt.solvers import solve
-
-from bench_orlib import load_best_known  # the same optima.csv reader (this folder)
 
 HERE = Path(__file__).resolve()
 DEFAULT_OUT = HERE.parents[1] / "results" / "bench_lagrangian.csv"
