@@ -8,10 +8,14 @@ model (clauses assume a reset at every start: docs/model.md, "Reset covariance")
 reports the mean distance of the placed landmarks from the nearest wall. Writes
 ``results/verify_placements.csv``.
 
-With ``--table4`` it verifies every exact placement of Table IV instead (every building of
-``lpopt.tables.TABLES["table4"]``, both sensor configurations, n = 1..7, the same solves as
-``lpopt reproduce table4``: seed 0, its time limit, the solve cache), without the removals,
-and writes ``results/verify_table4.csv``.
+With ``--table4`` it verifies every exact placement behind the committed
+``results/table4.csv`` instead (every building of ``lpopt.tables.TABLES["table4"]``, both
+sensor configurations, n = 1..7), without the removals, and writes
+``results/verify_table4.csv``. The placements are the answers ``lpopt reproduce table4``
+left in the solve cache (same reduced problem, method, seed and time limit, read from
+``table4.meta.json``); HiGHS's answer at a time limit depends on the machine's speed, so a
+re-solve of a LIMIT_REACHED cell is not guaranteed to give the table's placement. Each
+cell's count and status are checked against the table: a difference fails the run (exit 4).
 
 Usage::
 
@@ -48,6 +52,12 @@ def main(argv=None) -> int:
                          "results/verify_table4.csv with --table4)")
     ap.add_argument("--table4", action="store_true",
                     help="verify every exact Table IV placement (n = 1..7), no removals")
+    ap.add_argument("--table", default=str(ROOT / "results" / "table4.csv"),
+                    help="with --table4: the Table IV CSV (and its .meta.json) whose "
+                         "placements are verified")
+    ap.add_argument("--cache-dir", default=None,
+                    help="with --table4: the cache of the lpopt reproduce run that made the "
+                         "table (default lpopt's, $LPOPT_CACHE_DIR)")
     args = ap.parse_args(argv)
     if args.table4:
         return verify_table4(args)
@@ -93,34 +103,107 @@ def main(argv=None) -> int:
     return 0
 
 
+def _table4_expected(table: Path) -> tuple[pd.DataFrame, dict]:
+    """The committed Table IV (``table``) and its ``.meta.json``: what to verify against."""
+    import json
+
+    meta_file = table.with_suffix(".meta.json")
+    try:
+        frame = pd.read_csv(table)
+        meta = json.loads(meta_file.read_text())
+    except (OSError, ValueError) as exc:
+        raise SystemExit(f"{table}: cannot read the table or its {meta_file.name}: {exc}")
+    return frame.set_index(["scenario", "sensors", "cover_n"]), meta
+
+
+def _comparable(d):
+    """A scenario dict with file paths cut to their names (repositories differ in place)."""
+    if isinstance(d, dict):
+        return {k: (Path(v).name if k.endswith("path") and isinstance(v, str) else _comparable(v))
+                for k, v in d.items()}
+    return d
+
+
 def verify_table4(args) -> int:
-    """Every exact placement of Table IV through the full EKF: 0 violating trajectories?"""
+    """Every exact placement behind the committed Table IV through the full EKF.
+
+    The placements are those of ``lpopt reproduce table4``: the same exact method, seed and
+    time limit (read from ``table4.meta.json``), on the same reduced problems, from the solve
+    cache that run filled (``--cache-dir``; a cell whose HiGHS answer is not cached is solved
+    again, and a cell stopped by its time limit need not come out the same; the key holds
+    a hash of the solver code, so any change under ``lpopt/solvers`` since the table
+    misses). Every cell's problem sizes (candidates, clauses, reduced rows), count and
+    status are compared with ``table4.csv``; any difference, or a scenario whose
+    parameters differ from the table's, fails the run (exit 4) after the CSV is written.
+    A placement equal to an earlier cell's (the empty RGB-D ones) is simulated once; its
+    later rows say ``simulated = False`` and repeat that result.
+    """
+    from lpopt import cache
     from lpopt.placement import prepare_cover
     from lpopt.tables import TABLES
 
+    table = Path(args.table)
+    expected, meta = _table4_expected(table)
+    method = meta["methods"]["ilp"]
+    seed = int(meta["seed"])
+    time_limit = float(meta["time_limit_s_per_exact_solve"])
     out = args.out or str(ROOT / "results" / "verify_table4.csv")
-    time_limit = 60.0  # lpopt reproduce's default, so the solves come from its cache
-    rows, scenarios = [], {}
+    rows, scenarios, problems = [], {}, []
     for name in args.scenarios or TABLES["table4"].scenarios:
         base = load_scenario(name)
         scenarios[name] = base.to_dict()
         env = build_environment(base)
         for rgbd in (False, True):
+            sensors = "rgbd" if rgbd else "no_rgbd"
             scen = with_sensors(base, rgbd)
-            cov = coverage_for(scen, env=env, workers=2, show_progress=False)
+            recorded = meta["scenarios"].get(f"{name}/{sensors}")
+            if recorded is None or _comparable(recorded) != _comparable(scen.to_dict()):
+                problems.append(f"{name}/{sensors}: scenario differs from {table.name}'s")
+            cov = coverage_for(scen, env=env, workers=2, cache_dir=args.cache_dir,
+                               show_progress=False)
+            verified = {}  # placement -> result: equal placements are simulated once
             for n in range(1, 8):
-                pl = place_on_coverage(cov, method="highs", prepared=prepare_cover(cov, n),
-                                       seed=0, time_limit=time_limit,
-                                       use_cache=True).placement
-                xy = cov.candidates[pl.selected]
+                prepared = prepare_cover(cov, n)
+                cached = cache.solve_path(prepared.reduction.problem, method, seed=seed,
+                                          time_limit=time_limit, options=None,
+                                          cache_dir=args.cache_dir).exists()
+                t_solve = time.perf_counter()
+                pl = place_on_coverage(cov, method=method, prepared=prepared, seed=seed,
+                                       time_limit=time_limit, use_cache=True,
+                                       cache_dir=args.cache_dir).placement
+                solve_s = time.perf_counter() - t_solve
+                sel = tuple(int(i) for i in pl.selected)
                 t0 = time.perf_counter()
-                full = verify_placement(scen, xy, env=env, show_progress=False)
-                row = dict(scenario=name, sensors="rgbd" if rgbd else "no_rgbd", cover_n=n,
-                           n_landmarks=len(xy), status=pl.status.name,
+                simulated = sel not in verified
+                if simulated:
+                    verified[sel] = verify_placement(scen, cov.candidates[list(sel)],
+                                                     env=env, show_progress=False)
+                full = verified[sel]
+                # the problem's sizes (same clauses?) and the answer's count and status
+                mine = {"n_candidates": cov.n_candidates, "n_clauses": cov.n_clauses,
+                        "n_rows_reduced": prepared.reduction.problem.n_rows,
+                        "ilp": len(sel), "ilp_status": pl.status.name}
+                try:
+                    want = expected.loc[(name, sensors, n)]
+                    theirs = {k: (str(want[k]) if k == "ilp_status" else int(want[k]))
+                              for k in mine}
+                except KeyError:
+                    theirs = dict.fromkeys(mine)
+                want_n, want_status = theirs["ilp"], theirs["ilp_status"]
+                match = mine == theirs
+                if not match:
+                    problems.append(f"{name}/{sensors} n = {n}: verified " + ", ".join(
+                        f"{k} {mine[k]} ({table.name}: {theirs[k]})" for k in mine
+                        if mine[k] != theirs[k]))
+                row = dict(scenario=name, sensors=sensors, cover_n=n,
+                           n_landmarks=len(sel), status=pl.status.name,
+                           table4_ilp=want_n, table4_status=want_status, matches_table4=match,
+                           source="solve cache" if cached else f"solved ({solve_s:.0f} s)",
                            xi_m=scen.placement.xi_m,
                            max_uncertainty_m=round(full.max_uncertainty_m, 5),
                            n_violating=full.n_violating,
                            n_trajectories=len(full.trajectories),
+                           simulated=simulated,
                            verify_s=round(time.perf_counter() - t0, 2))
                 rows.append(row)
                 print(row, file=sys.stderr, flush=True)
@@ -128,8 +211,17 @@ def verify_table4(args) -> int:
     with atomic_path(out) as tmp:
         df.to_csv(tmp, index=False)
     write_meta(out, script="experiments/verify_placements.py --table4", args=vars(args),
-               method="highs", seed=0, time_limit_s=time_limit, scenarios=scenarios)
+               method=method, seed=seed, time_limit_s=time_limit, scenarios=scenarios,
+               table=str(table.resolve().relative_to(ROOT)) if table.resolve().is_relative_to(ROOT)
+               else str(table), table_code_version=meta.get("code_version"),
+               solver_version=cache.solver_version())
     print(df.to_string(index=False))
+    for p in problems:
+        print(f"error: {p}", file=sys.stderr)
+    if problems:
+        print(f"error: {len(problems)} cell(s) do not match {table}: these are not the "
+              f"table's placements", file=sys.stderr)
+        return 4
     return 0 if (df.n_violating == 0).all() else 3
 
 
