@@ -55,7 +55,7 @@ from .zeta import zeta
 
 __all__ = ["TABLES", "TableSpec", "TableRun", "paper_counts", "run_table", "table_cell",
            "write_table",
-           "make_figures", "cover_searches", "COLUMNS"]
+           "make_figures", "cover_searches", "placements_phrase", "COLUMNS"]
 
 log = logging.getLogger(__name__)
 
@@ -429,6 +429,42 @@ def write_table(run: TableRun, out_dir) -> list[Path]:
     return [csv_path, tex_path, meta_path]
 
 
+def placements_phrase(cells) -> str:
+    """How a figure names its exact placements: "optimal" only when every one is proven so.
+
+    ``cells`` holds one ``(status, gap_pct)`` per placement drawn (status a
+    :class:`~lpopt.solvers.Status` name; gap_pct the certified gap [%] or None). Returns
+    ``"optimal placements"`` when every status is OPTIMAL, otherwise ``"best found
+    placements, certified gap X%"`` with the largest gap of the unproven ones (``"gap
+    unknown"`` when one of them has none).
+    """
+    cells = list(cells)
+    open_ = [gap for status, gap in cells if status != "OPTIMAL"]
+    if not open_:
+        return "optimal placements"
+    if any(gap is None or pd.isna(gap) for gap in open_):
+        return "best found placements, gap unknown"
+    return f"best found placements, certified gap {float(max(open_)):.3g}%"
+
+
+def _cell_quality(run: TableRun, sensors: str, n: int, placement=None) -> tuple[str, object]:
+    """(status, certified gap %) of the exact placement of one cell.
+
+    From the table's row when it has the cell (its gap uses the best bound of HiGHS, the LP
+    and the Lagrangian method), else from ``placement`` (HiGHS's own bound).
+    """
+    df = run.frame
+    row = df[(df["scenario"] == run.base.name) & (df["sensors"] == sensors)
+             & (df["cover_n"] == n)]
+    if len(row):
+        status, gap = row["ilp_status"].iloc[0], row["ilp_gap_pct"].iloc[0]
+        return str(status), (None if pd.isna(gap) else float(gap))
+    if placement is None:
+        return "UNKNOWN", None
+    gap = placement.gap
+    return placement.status.name, (None if gap is None else 100.0 * float(gap))
+
+
 _COLOURS = {"no_rgbd": "tab:green", "rgbd": "tab:red"}
 _LABELS = {"no_rgbd": "without RGB-D", "rgbd": "with RGB-D"}
 FIG4_MISS_PROB = 0.4
@@ -485,14 +521,17 @@ def make_figures(run: TableRun, out_dir) -> list[Path]:
         for n in (1, 5):
             if n not in placements_done:
                 continue
+            what = placements_phrase(_cell_quality(run, s, n) for s in ("no_rgbd", "rgbd"))
             fig = plot_placements(env, both(n), n_trajectories=0,
-                                  title=f"{name}: optimal placements for cover factor "
+                                  title=f"{name}: {what} for cover factor "
                                         f"n = {n} (seed Fig. 3)")
             written.append(save_figure(fig, out / f"fig3_corridor_n{n}.png"))
+        what = placements_phrase(_cell_quality(run, s, n) for s in ("no_rgbd", "rgbd")
+                                 for n in sorted(placements_done))
         fig = plot_zeta_boxplot(zeta_panels(run), miss_prob=FIG4_MISS_PROB,
                                 confidence=FIG4_CONFIDENCE,
                                 title="Probability of n consecutive missed landmarks over the "
-                                      "corridor paths (seed Fig. 4), optimal placements")
+                                      f"corridor paths (seed Fig. 4), {what}")
         written.append(save_figure(fig, out / "fig4_zeta_boxplot.png"))
     else:
         for part in run.buildings:
@@ -509,19 +548,21 @@ def _building_figures(run: TableRun, out: Path) -> list[Path]:
                                  f"trajectories (seed Fig. 5a)")
     written.append(save_figure(fig, out / f"fig5_{name}_trajectories.png"))
     if 1 in {k[1] for k in run.placements}:
+        what = placements_phrase(_cell_quality(run, s, 1) for s in ("no_rgbd", "rgbd"))
         fig = plot_placements(env, [(f"{_LABELS[s]}, n = 1", run.placement_xy(s, 1), _COLOURS[s])
                                     for s in ("no_rgbd", "rgbd")], n_trajectories=0,
-                              title=f"{name}: optimal placements, n = 1, no missed "
+                              title=f"{name}: {what}, n = 1, no missed "
                                     f"detections (seed Fig. 5b)")
         written.append(save_figure(fig, out / f"fig5_{name}_n1.png"))
-    found = []
+    found, quality = [], []
     for s, res in cover_searches(run).items():
-        sel = res.outcome.placement.selected
-        xy = run.coverages[s].candidates[np.asarray(sel, dtype=int)]
+        pl = res.outcome.placement
+        xy = run.coverages[s].candidates[np.asarray(pl.selected, dtype=int)]
         n_txt = res.result.n if res.result.n is not None else f">{10}"
         found.append((f"{_LABELS[s]}, n = {n_txt}", xy, _COLOURS[s]))
+        quality.append(_cell_quality(run, s, res.outcome.cover_n, pl))
     fig = plot_placements(env, found, n_trajectories=0,
-                          title=f"{name}: placements for miss probability "
+                          title=f"{name}: {placements_phrase(quality)} for miss probability "
                                 f"{FIG4_MISS_PROB} and success {FIG4_CONFIDENCE} "
                                 f"(seed Fig. 5c; n from the search)")
     written.append(save_figure(fig, out / f"fig5_{name}_n5.png"))

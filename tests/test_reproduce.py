@@ -231,3 +231,47 @@ def test_table_on_a_dask_local_cluster_is_the_same_table(small_table, tmp_path):
         other = dask_run.coverages[sensors]
         assert (cov.problem.matrix != other.problem.matrix).nnz == 0
         np.testing.assert_array_equal(cov.clause_multiplicity, other.clause_multiplicity)
+
+
+def test_placements_phrase_says_optimal_only_when_proven():
+    from lpopt.tables import placements_phrase
+
+    assert placements_phrase([("OPTIMAL", 0.0), ("OPTIMAL", None)]) == "optimal placements"
+    said = placements_phrase([("OPTIMAL", 0.0), ("LIMIT_REACHED", 5.263),
+                              ("LIMIT_REACHED", 0.98)])
+    assert said == "best found placements, certified gap 5.26%"
+    assert "optimal" not in said
+    assert placements_phrase([("LIMIT_REACHED", None)]) == "best found placements, gap unknown"
+    assert placements_phrase([("LIMIT_REACHED", float("nan"))]).endswith("gap unknown")
+
+
+def test_figure_titles_follow_the_cells_status(small_table, monkeypatch):
+    """A cell stopped at its time limit is drawn as best found, with its certified gap."""
+    import dataclasses
+
+    import lpopt.tables as tables
+
+    df, run, files, out = small_table
+    titles = []
+
+    def fake_plot(*args, title="", **kwargs):
+        titles.append(title)
+        return None
+
+    monkeypatch.setattr(tables, "plot_placements", fake_plot)
+    monkeypatch.setattr(tables, "plot_zeta_boxplot", fake_plot)
+    monkeypatch.setattr(tables, "save_figure", lambda fig, path: path)
+    tables.make_figures(run, out)
+    assert len(titles) == 3 and all("optimal placements" in t for t in titles)
+    assert not any("best found" in t for t in titles)
+
+    frame = df.copy()
+    cell = (frame.sensors == "no_rgbd") & (frame.cover_n == 1)
+    frame.loc[cell, "ilp_status"] = "LIMIT_REACHED"
+    frame.loc[cell, "ilp_gap_pct"] = 4.5
+    titles.clear()
+    tables.make_figures(dataclasses.replace(run, frame=frame), out)
+    n1, n5, zeta = titles
+    assert "best found placements, certified gap 4.5%" in n1 and "optimal" not in n1
+    assert "optimal placements" in n5
+    assert "best found placements, certified gap 4.5%" in zeta
