@@ -150,3 +150,21 @@ def test_coverage_result_problem_carries_the_multiplicity(short_corridor_cov, tm
     direct = solve(back.problem, "seed-greedy").selected.tolist()
     piped = place_on_coverage(cov, method="seed-greedy", cover_n=1).placement.selected.tolist()
     assert direct == piped
+
+
+@pytest.mark.parametrize("case", range(20))
+def test_greedy_is_the_seed_rule_with_unit_multiplicities(case):
+    """``greedy`` (the reduced-matrix column) runs the seed's kernel with every row weighing
+    one: on a matrix of distinct rows both pick what the literal raw greedy picks."""
+    from lpopt.solvers.greedy import greedy_order
+
+    rng = np.random.default_rng(500 + case)
+    distinct = np.unique(random_raw(rng, int(rng.integers(3, 25)), int(rng.integers(3, 14)),
+                                    1), axis=0)
+    raw = distinct[rng.permutation(distinct.shape[0])]
+    prob = CoverageProblem(sp.csr_matrix(raw.astype(bool)))
+    for n in (1, 2, 3):
+        p_n, _ = prob.with_cover(n)
+        picks, n_open = greedy_order(p_n)
+        assert n_open == 0
+        assert picks.tolist() == literal_raw_greedy(raw, n) == seed_greedy_order(p_n)[0].tolist()

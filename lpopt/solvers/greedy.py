@@ -77,63 +77,6 @@ def heap_pop(keys, ids, n):
 
 
 @njit(cache=True)
-def greedy_kernel(row_ptr, row_cols, col_ptr, col_rows, need, costs, selected):
-    """Lazy-priority-queue greedy multicover; extends the bool mask ``selected`` in place.
-
-    Picks the column with the most still-unsatisfied rows per unit cost, ties by lowest
-    index. Scores only decrease, so a popped entry whose score is current is the true
-    maximum; stale entries are pushed back with their current score. Each row is satisfied
-    once and then decrements its columns' scores once: O(nnz log n_cols) in all.
-
-    Returns the picked columns in pick order (int64 array) and the number of rows still
-    unsatisfied (0 unless some row cannot be covered).
-    """
-    n_rows = row_ptr.size - 1
-    n_cols = col_ptr.size - 1
-    resid = need.copy()
-    for j in range(n_cols):
-        if selected[j]:
-            for p in range(col_ptr[j], col_ptr[j + 1]):
-                resid[col_rows[p]] -= 1
-    score = np.zeros(n_cols, dtype=np.int64)
-    n_open = 0
-    for i in range(n_rows):
-        if resid[i] > 0:
-            n_open += 1
-            for p in range(row_ptr[i], row_ptr[i + 1]):
-                score[row_cols[p]] += 1
-    cap = n_cols + row_cols.size + 1
-    keys = np.empty(cap, dtype=np.float64)
-    ids = np.empty(cap, dtype=np.int64)
-    n_heap = 0
-    for j in range(n_cols):
-        if not selected[j] and score[j] > 0:
-            n_heap = heap_push(keys, ids, n_heap, -score[j] / costs[j], j)
-    picks = np.empty(n_cols, dtype=np.int64)
-    n_picks = 0
-    while n_open > 0 and n_heap > 0:
-        key, j, n_heap = heap_pop(keys, ids, n_heap)
-        if selected[j] or score[j] == 0:
-            continue
-        current = -score[j] / costs[j]
-        if current != key:
-            n_heap = heap_push(keys, ids, n_heap, current, j)
-            continue
-        selected[j] = True
-        picks[n_picks] = j
-        n_picks += 1
-        for p in range(col_ptr[j], col_ptr[j + 1]):
-            i = col_rows[p]
-            if resid[i] > 0:
-                resid[i] -= 1
-                if resid[i] == 0:
-                    n_open -= 1
-                    for q in range(row_ptr[i], row_ptr[i + 1]):
-                        score[row_cols[q]] -= 1
-    return picks[:n_picks], n_open
-
-
-@njit(cache=True)
 def seed_greedy_kernel(row_ptr, row_cols, col_ptr, col_rows, need, weights, costs, rank,
                        selected):
     """Greedy multicover scoring each column by the *weight* of its still-short rows.
@@ -141,10 +84,12 @@ def seed_greedy_kernel(row_ptr, row_cols, col_ptr, col_rows, need, weights, cost
     Row ``i`` adds ``weights[i]`` (its multiplicity: the raw rows it stands for) to the
     score of each of its columns while it has fewer than ``need[i]`` picked columns. The
     column with the largest score per unit cost is picked, ties to the smallest
-    ``rank[j]`` (``rank`` a permutation of the columns: ``arange`` is lowest index first);
-    scores are re-computed after every pick. With unit weights this is
-    :func:`greedy_kernel`. Extends ``selected`` in place; returns the picks in order and the
-    number of rows still short.
+    ``rank[j]`` (``rank`` a permutation of the columns: ``arange`` is lowest index first).
+    A lazy priority queue: scores only decrease, so a popped entry whose score is current
+    is the true maximum; stale entries are pushed back with their current score. Each row
+    is satisfied once and then lowers its columns' scores once: O(nnz log n_cols) in all.
+    With unit weights and ``rank = arange`` this is :func:`greedy_kernel`. Extends
+    ``selected`` in place; returns the picks in order and the number of rows still short.
     """
     n_rows = row_ptr.size - 1
     n_cols = col_ptr.size - 1
@@ -193,6 +138,21 @@ def seed_greedy_kernel(row_ptr, row_cols, col_ptr, col_rows, need, weights, cost
                     for q in range(row_ptr[i], row_ptr[i + 1]):
                         score[row_cols[q]] -= weights[i]
     return picks[:n_picks], n_open
+
+
+@njit(cache=True)
+def greedy_kernel(row_ptr, row_cols, col_ptr, col_rows, need, costs, selected):
+    """Lazy-priority-queue greedy multicover; extends the bool mask ``selected`` in place.
+
+    Picks the column with the most still-unsatisfied rows per unit cost, ties by lowest
+    index: :func:`seed_greedy_kernel` with unit row weights and ``rank = arange``, so the
+    two rules can never drift apart. Returns the picked columns in pick order (int64
+    array) and the number of rows still unsatisfied (0 unless some row cannot be covered).
+    """
+    weights = np.ones(row_ptr.size - 1, dtype=np.int64)
+    rank = np.arange(col_ptr.size - 1)
+    return seed_greedy_kernel(row_ptr, row_cols, col_ptr, col_rows, need, weights, costs,
+                              rank, selected)
 
 
 @njit(cache=True)
