@@ -3,9 +3,11 @@
 For a coverage ``.npz`` (:func:`lpopt.problem_io.load_problem`) or an OR-Library file
 (:func:`lpopt.orlib.read_orlib`), reduced first (:func:`lpopt.reduce.reduce_problem`), solves
 the LP relaxation ``min c.x, A x >= need, 0 <= x <= 1`` once per algorithm in the same run
-and prints, per algorithm, HiGHS's model status, the LP value it reports, a certified bound
-(the Lagrangian value of its clipped row duals, valid whatever the algorithm's tolerances),
-iterations and wall-clock seconds. Nothing is written to disk.
+and prints, per algorithm, HiGHS's model status, the LP value (only when HiGHS reports the
+LP optimal), a certified bound (the Lagrangian value of its clipped row duals, valid
+whatever the algorithm's tolerances), iterations and wall-clock seconds. Every solve is
+:func:`lpopt.solvers.lp.lp_relaxation`, the one the Lagrangian method's LP start uses.
+Nothing is written to disk unless ``--csv`` is given.
 
 Usage::
 
@@ -21,10 +23,7 @@ from __future__ import annotations
 import argparse
 import csv
 import sys
-import time
 from pathlib import Path
-
-import numpy as np
 
 from lpopt._io import atomic_open
 from lpopt.orlib import read_orlib
@@ -32,13 +31,12 @@ from lpopt.problem import CoverageProblem
 from lpopt.problem_io import load_problem
 from lpopt.provenance import write_meta
 from lpopt.reduce import reduce_problem
-from lpopt.solvers.highs import build_highs_model, new_highs
-from lpopt.solvers.lagrangian import lagrangian_bound
+from lpopt.solvers.lp import lp_relaxation, new_highs
 
-#: Benchmark variants: name -> (HiGHS ``solver``, crossover on?). ``ipm-nox`` is what the
-#: Lagrangian method's LP start uses (its duals certify through L(u) without a vertex).
-LP_ALGORITHMS = {"simplex": ("simplex", None), "ipm": ("ipm", True), "ipm-nox": ("ipm", False),
-                 "pdlp": ("pdlp", None), "hipo": ("hipo", False)}
+#: Benchmark variants: name -> (``lp_relaxation`` algorithm, crossover). ``ipm-nox`` is what
+#: the Lagrangian method's LP start uses (its duals certify through L(u) without a vertex).
+LP_ALGORITHMS = {"simplex": ("simplex", False), "ipm": ("ipm", True),
+                 "ipm-nox": ("ipm", False), "pdlp": ("pdlp", False), "hipo": ("hipo", False)}
 
 
 def _load(path: Path, unit_costs: bool, cover: int | None) -> CoverageProblem:
@@ -52,33 +50,15 @@ def _load(path: Path, unit_costs: bool, cover: int | None) -> CoverageProblem:
 
 def solve_lp(problem: CoverageProblem, algorithm: str, *, time_limit: float | None,
              threads: int | None) -> dict:
-    """One LP solve with HiGHS's ``solver`` option set for ``algorithm``."""
-    h = new_highs()
-    solver, crossover = LP_ALGORITHMS[algorithm]
-    h.setOptionValue("solver", solver)
-    if crossover is not None:
-        h.setOptionValue("run_crossover", "on" if crossover else "off")
-    if time_limit is not None:
-        h.setOptionValue("time_limit", float(time_limit))
-    if threads is not None:
-        h.setOptionValue("threads", int(threads))
-    h.passModel(build_highs_model(problem, integer=False))
-    t0 = time.perf_counter()
-    h.run()
-    seconds = time.perf_counter() - t0
-    info = h.getInfo()
-    sol = h.getSolution()
-    bound = None
-    if sol.dual_valid and len(sol.row_dual) == problem.n_rows:
-        u = np.clip(np.nan_to_num(np.asarray(sol.row_dual, dtype=np.float64)), 0.0, None)
-        bound = lagrangian_bound(problem, u)
-    return {"algorithm": algorithm, "status": h.getModelStatus().name,
-            "value": float(info.objective_function_value), "certified_bound": bound,
-            "simplex_iterations": int(info.simplex_iteration_count),
-            "ipm_iterations": int(info.ipm_iteration_count),
-            "pdlp_iterations": int(info.pdlp_iteration_count),
-            "crossover_iterations": int(info.crossover_iteration_count),
-            "seconds": seconds}
+    """One LP solve by :func:`lpopt.solvers.lp.lp_relaxation` with ``algorithm``'s settings."""
+    name, crossover = LP_ALGORITHMS[algorithm]
+    lp = lp_relaxation(problem, name, time_limit=time_limit, crossover=crossover,
+                       threads=threads)
+    return {"algorithm": algorithm, "status": lp.status, "value": lp.value,
+            "certified_bound": lp.bound,
+            **{f"{k}_iterations": lp.iterations[k]
+               for k in ("simplex", "ipm", "pdlp", "crossover")},
+            "seconds": lp.seconds}
 
 
 def main(argv=None) -> int:
@@ -112,7 +92,8 @@ def main(argv=None) -> int:
         its = (f"spx {r['simplex_iterations']} ipm {r['ipm_iterations']} "
                f"pdlp {r['pdlp_iterations']} x {r['crossover_iterations']}")
         cert = "-" if r["certified_bound"] is None else f"{r['certified_bound']:.6f}"
-        print(f"{r['algorithm']:<9} {r['status']:<12} {r['value']:>14.6f} {cert:>14} "
+        value = "-" if r["value"] is None else f"{r['value']:.6f}"
+        print(f"{r['algorithm']:<9} {r['status']:<12} {value:>14} {cert:>14} "
               f"{its:>22} {r['seconds']:>9.3f}")
     if args.csv is not None:
         with atomic_open(args.csv, "w", newline="") as fh:

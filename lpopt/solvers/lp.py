@@ -14,7 +14,7 @@ import logging
 import os
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -158,6 +158,8 @@ class LpRelaxation:
     seconds : float
         Wall-clock time of the solve.
     algorithm : str
+    iterations : dict
+        HiGHS's iteration counts: ``simplex``, ``ipm``, ``pdlp``, ``crossover``.
     """
 
     status: str
@@ -167,6 +169,7 @@ class LpRelaxation:
     bound: float | None
     seconds: float
     algorithm: str
+    iterations: dict = field(default_factory=dict)
 
     @property
     def optimal(self) -> bool:
@@ -209,5 +212,9 @@ def lp_relaxation(problem: CoverageProblem, algorithm: str = "ipm", *,
         bound = dual_bound(problem, u)
     value = float(info.objective_function_value) \
         if status == highspy.HighsModelStatus.kOptimal else None
+    iterations = {"simplex": int(info.simplex_iteration_count),
+                  "ipm": int(info.ipm_iteration_count),
+                  "pdlp": int(info.pdlp_iteration_count),
+                  "crossover": int(info.crossover_iteration_count)}
     return LpRelaxation(status=status.name, value=value, x=x, u=u, bound=bound,
-                        seconds=seconds, algorithm=algorithm)
+                        seconds=seconds, algorithm=algorithm, iterations=iterations)
