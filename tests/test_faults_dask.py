@@ -9,13 +9,11 @@ and its workers stop executing, and the output folder stays empty.
 
 from __future__ import annotations
 
-import os
 import signal
-import subprocess
 import sys
 import time
-from pathlib import Path
 
+import _proc
 import pytest
 
 distributed = pytest.importorskip("distributed")
@@ -23,22 +21,9 @@ distributed = pytest.importorskip("distributed")
 from lpopt.coverage import build_coverage  # noqa: E402
 from lpopt.scenario import load_scenario, with_sensors  # noqa: E402
 
-pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(),
-                                reason="needs Linux /proc to find the worker processes")
+pytestmark = _proc.needs_proc
 
-SCENARIO = """\
-name = "corridor30"
-[floorplan]
-kind = "corridor"
-width_m = 4.0
-length_m = 70.0
-[trajectories]
-kind = "straight"
-count = 30
-clearance_m = 0.3
-[rgbd]
-enabled = true
-"""
+SCENARIO = _proc.corridor_toml("corridor30", rgbd=True)
 
 
 @pytest.fixture(scope="module")
@@ -85,14 +70,6 @@ def test_keyboard_interrupt_cancels_every_task(cluster, monkeypatch):
     assert _wait_idle(client) == (0, 0), "tasks left on the cluster after the interrupt"
 
 
-def _env(tmp_path: Path) -> dict:
-    env = dict(os.environ)
-    env["LPOPT_CACHE_DIR"] = str(tmp_path / "cache")
-    env.pop("LPOPT_MAX_MEMORY_GB", None)
-    env.pop("LPOPT_DASK_SCHEDULER", None)
-    return env
-
-
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_interrupted_cli_run_leaves_no_output_and_no_task(tmp_path, cluster, sig):
     cl, client = cluster
@@ -103,8 +80,7 @@ def test_interrupted_cli_run_leaves_no_output_and_no_task(tmp_path, cluster, sig
     log = tmp_path / "stderr.txt"
     cmd = [sys.executable, "-m", "lpopt", "coverage", str(scenario), "--scheduler",
            cl.scheduler_address, "--out", str(out_dir / "c.npz"), "--json"]
-    with open(log, "w") as err, open(os.devnull, "w") as devnull:
-        proc = subprocess.Popen(cmd, env=_env(tmp_path), stdout=devnull, stderr=err)
+    proc = _proc.start(cmd, tmp_path, log)
     try:
         deadline = time.monotonic() + 180
         while time.monotonic() < deadline and proc.poll() is None:
@@ -114,39 +90,15 @@ def test_interrupted_cli_run_leaves_no_output_and_no_task(tmp_path, cluster, sig
         assert proc.poll() is None, f"the run ended before it could be interrupted: " \
                                     f"{log.read_text()}"
         assert _n_executing(client) > 0, "no task of the run ever executed"
-        os.kill(proc.pid, sig)
+        proc.send_signal(sig)
         proc.wait(timeout=60)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        _proc.end(proc)
     stderr = log.read_text()
     assert proc.returncode == (143 if sig == signal.SIGTERM else 1), stderr
     assert "Traceback" not in stderr, stderr
     assert sorted(p.name for p in out_dir.iterdir()) == [], "partial output left behind"
     assert _wait_idle(client) == (0, 0), "tasks left on the cluster after the interrupt"
-
-
-def _children(pid: int) -> list[int]:
-    out = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                text = (entry / "stat").read_text()
-            except OSError:
-                continue
-            fields = text[text.rindex(")") + 2:].split()
-            if int(fields[1]) == pid and fields[0] != "Z":
-                out.append(int(entry.name))
-    return out
-
-
-def _alive(pid: int) -> bool:
-    try:
-        text = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return False
-    return text[text.rindex(")") + 2:].split()[0] not in ("Z", "X")
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
@@ -158,38 +110,22 @@ def test_local_cluster_workers_end_with_the_run(tmp_path, sig, request):
     log = tmp_path / "stderr.txt"
     cmd = [sys.executable, "-m", "lpopt", "coverage", str(scenario), "--scheduler", "local",
            "--workers", "2", "--out", str(out_dir / "c.npz"), "--json"]
-    with open(log, "w") as err, open(os.devnull, "w") as devnull:
-        proc = subprocess.Popen(cmd, env=_env(tmp_path), stdout=devnull, stderr=err)
+    proc = _proc.start(cmd, tmp_path, log)
     workers: list[int] = []
-
-    def _cleanup():
-        for p in workers:
-            if _alive(p):
-                os.kill(p, signal.SIGKILL)
-    request.addfinalizer(_cleanup)
+    request.addfinalizer(lambda: _proc.kill_all(workers))
     try:
-        deadline = time.monotonic() + 180
-        while time.monotonic() < deadline and proc.poll() is None:
-            workers = _children(proc.pid)
-            if len(workers) >= 2:
-                break
-            time.sleep(0.1)
+        workers = _proc.wait_for_children(proc, 2, timeout_s=180, poll_s=0.1)
         assert len(workers) >= 2, f"no worker processes appeared: {log.read_text()}"
         time.sleep(3.0)  # let them start and take tasks
         assert proc.poll() is None, "the run ended before it could be interrupted"
-        workers = _children(proc.pid)
-        os.kill(proc.pid, sig)
+        workers = _proc.children(proc.pid)  # every worker started by now
+        proc.send_signal(sig)
         proc.wait(timeout=60)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        _proc.end(proc)
     if sig == signal.SIGTERM:
         assert proc.returncode == 143, log.read_text()
         assert "Traceback" not in log.read_text()
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and any(_alive(p) for p in workers):
-        time.sleep(0.1)
-    left = [p for p in workers if _alive(p)]
+    left = _proc.survivors(workers, timeout_s=30, poll_s=0.1)
     assert not left, f"Dask worker processes {left} outlived the run ({sig.name})"
     assert sorted(p.name for p in out_dir.iterdir()) == [], "partial output left behind"
