@@ -55,6 +55,10 @@ def main(argv=None) -> int:
     ap.add_argument("--table", default=str(ROOT / "results" / "table4.csv"),
                     help="with --table4: the Table IV CSV (and its .meta.json) whose "
                          "placements are verified")
+    ap.add_argument("--solver-version", default=None,
+                    help="with --table4: read the solve cache under this solver code hash "
+                         "(lpopt.cache.solver_version of the run that made the table; "
+                         "default the table's meta, else today's code)")
     ap.add_argument("--cache-dir", default=None,
                     help="with --table4: the cache of the lpopt reproduce run that made the "
                          "table (default lpopt's, $LPOPT_CACHE_DIR)")
@@ -124,6 +128,44 @@ def _comparable(d):
     return d
 
 
+def _table_answer(cov, prepared, *, method, seed, time_limit, cache_dir, key_version):
+    """The exact answer of one table cell: (placement in candidate indices, its source).
+
+    Under the current solver code (``key_version`` None or equal to
+    :func:`lpopt.cache.solver_version`) the solve cache is read and a miss is solved again
+    (source ``solved (N s)``). Under another code's ``key_version`` (the table's, when the
+    solvers have changed since) the entry stored under that hash is read and a miss is
+    not solved (placement None): an answer of today's code under the old key would be a
+    different placement.
+    """
+    import dataclasses
+
+    from lpopt import cache
+
+    target = prepared.reduction.problem
+    own = key_version in (None, cache.solver_version())
+    current = cache.solver_version
+    if not own:
+        cache.solver_version = lambda: key_version
+    try:
+        path = cache.solve_path(target, method, seed=seed, time_limit=time_limit,
+                                options=None, cache_dir=cache_dir)
+    finally:
+        cache.solver_version = current
+    if not own:
+        pl = cache.load_placement(path, target) if path.exists() else None
+        if pl is None or pl.selected is None:
+            return None, f"not in the solve cache under solver version {key_version}"
+        return dataclasses.replace(pl, selected=prepared.to_original(pl.selected)), \
+            "solve cache"
+    hit = path.exists()
+    t0 = time.perf_counter()
+    pl = place_on_coverage(cov, method=method, prepared=prepared, seed=seed,
+                           time_limit=time_limit, use_cache=True,
+                           cache_dir=cache_dir).placement
+    return pl, "solve cache" if hit else f"solved ({time.perf_counter() - t0:.0f} s)"
+
+
 def verify_table4(args) -> int:
     """Every exact placement behind the committed Table IV through the full EKF.
 
@@ -147,6 +189,9 @@ def verify_table4(args) -> int:
     method = meta["methods"]["ilp"]
     seed = int(meta["seed"])
     time_limit = float(meta["time_limit_s_per_exact_solve"])
+    # the solver code hash of the table's run (its solve cache keys): recorded by
+    # lpopt.tables.write_table, else --solver-version, else today's
+    key_version = args.solver_version or meta.get("solver_version")
     out = args.out or str(ROOT / "results" / "verify_table4.csv")
     rows, scenarios, problems = [], {}, []
     for name in args.scenarios or TABLES["table4"].scenarios:
@@ -164,14 +209,14 @@ def verify_table4(args) -> int:
             verified = {}  # placement -> result: equal placements are simulated once
             for n in range(1, 8):
                 prepared = prepare_cover(cov, n)
-                cached = cache.solve_path(prepared.reduction.problem, method, seed=seed,
-                                          time_limit=time_limit, options=None,
-                                          cache_dir=args.cache_dir).exists()
-                t_solve = time.perf_counter()
-                pl = place_on_coverage(cov, method=method, prepared=prepared, seed=seed,
-                                       time_limit=time_limit, use_cache=True,
-                                       cache_dir=args.cache_dir).placement
-                solve_s = time.perf_counter() - t_solve
+                pl, source = _table_answer(cov, prepared, method=method, seed=seed,
+                                           time_limit=time_limit, cache_dir=args.cache_dir,
+                                           key_version=key_version)
+                if pl is None:
+                    problems.append(f"{name}/{sensors} n = {n}: {source}")
+                    rows.append(dict(scenario=name, sensors=sensors, cover_n=n,
+                                     source=source))
+                    continue
                 sel = tuple(int(i) for i in pl.selected)
                 t0 = time.perf_counter()
                 simulated = sel not in verified
@@ -198,7 +243,7 @@ def verify_table4(args) -> int:
                 row = dict(scenario=name, sensors=sensors, cover_n=n,
                            n_landmarks=len(sel), status=pl.status.name,
                            table4_ilp=want_n, table4_status=want_status, matches_table4=match,
-                           source="solve cache" if cached else f"solved ({solve_s:.0f} s)",
+                           source=source,
                            xi_m=scen.placement.xi_m,
                            max_uncertainty_m=round(full.max_uncertainty_m, 5),
                            n_violating=full.n_violating,
@@ -214,7 +259,7 @@ def verify_table4(args) -> int:
                method=method, seed=seed, time_limit_s=time_limit, scenarios=scenarios,
                table=str(table.resolve().relative_to(ROOT)) if table.resolve().is_relative_to(ROOT)
                else str(table), table_code_version=meta.get("code_version"),
-               solver_version=cache.solver_version())
+               solver_version=key_version or cache.solver_version())
     print(df.to_string(index=False))
     for p in problems:
         print(f"error: {p}", file=sys.stderr)

@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from ._io import atomic_files, progress
+from .cache import solver_version
 from .cluster import dask_client, resolve_scheduler, run_tasks
 from .coverage import CoverageResult
 from .errors import InputError
@@ -417,6 +418,9 @@ def write_table(run: TableRun, out_dir) -> list[Path]:
         "seed": run.seed, "time_limit_s_per_exact_solve": run.time_limit_s,
         "methods": {**_HEURISTICS, "ilp": _EXACT}, "method_options": _OPTIONS,
         "tie_break_seeds": list(range(TIE_SEEDS)),
+        # the solver code hash in the solve cache keys of this run's answers, so that
+        # experiments/verify_placements.py --table4 finds them after the solvers change
+        "solver_version": solver_version(),
         "scenarios": ({k: s.to_dict() for k, s in run.scenarios.items()} if not run.parts else
                       {f"{part.base.name}/{k}": s.to_dict() for part in run.parts
                        for k, s in part.scenarios.items()}),

@@ -71,6 +71,9 @@ def test_files_written(small_table):
     meta = json.loads((out / "table3.meta.json").read_text())
     assert meta["seed"] == 0 and set(meta["scenarios"]) == {"no_rgbd", "rgbd"}
     assert meta["scenarios"]["rgbd"]["rgbd"]["enabled"] is True
+    from lpopt.cache import solver_version
+
+    assert meta["solver_version"] == solver_version()  # the key of the cached answers
 
 
 def test_latex_marks_missing_cells(small_table):
