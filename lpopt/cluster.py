@@ -83,7 +83,11 @@ def dask_client(scheduler: str, *, workers: int = 1) -> Iterator:
         if scheduler == LOCAL:
             cluster = distributed.LocalCluster(
                 n_workers=int(workers), threads_per_worker=1, processes=True,
-                dashboard_address=None, silence_logs=logging.ERROR)
+                dashboard_address=None,
+                # a task's error reaches the client as its exception; what the scheduler
+                # and workers log besides (comms cut by an interrupt, heartbeats to a
+                # scheduler that is going) would print tracebacks that are not results
+                silence_logs=logging.CRITICAL)
             client = distributed.Client(cluster)
         elif scheduler.endswith(".json"):
             client = distributed.Client(scheduler_file=scheduler)
@@ -99,6 +103,10 @@ def dask_client(scheduler: str, *, workers: int = 1) -> Iterator:
         # the run's outcome is decided; what distributed logs while the cluster is torn down
         # (comms closing under an interrupt, with tracebacks) is noise, not a result
         logging.getLogger("distributed").setLevel(logging.CRITICAL)
+        if sys.exc_info()[0] is not None:
+            # interrupted (SIGTERM, Ctrl-C, an error): tasks of a scatter or a comm cut short
+            # are reported by asyncio when they are collected, possibly after this block
+            logging.getLogger("asyncio").setLevel(logging.CRITICAL)
         with contextlib.suppress(Exception):
             client.close()
         if cluster is not None:
