@@ -299,11 +299,11 @@ class CoverFactorSearch:
 def search_cover_factor(scenario: Scenario, cov: CoverageResult, *, miss_prob: float, confidence: float,
                         method: str = "highs", time_limit=None, seed=0, env=None,
                         n_max: int = 20, use_cache: bool = False,
-                        cache_dir=None) -> CoverFactorSearch:
+                        cache_dir=None, options=None) -> CoverFactorSearch:
     """Smallest n with 1 - zeta(m_i, n) > confidence on every trajectory of ``scenario``.
 
-    Each n is solved with ``method`` on ``cov`` and m_i recounted on that placement;
-    ``use_cache`` re-uses cached solves (:func:`place_on_coverage`).
+    Each n is solved with ``method`` (and its ``options``) on ``cov`` and m_i recounted on
+    that placement; ``use_cache`` re-uses cached solves (:func:`place_on_coverage`).
     """
     if env is None:
         env = build_environment(scenario)
@@ -311,7 +311,8 @@ def search_cover_factor(scenario: Scenario, cov: CoverageResult, *, miss_prob: f
 
     def place(n):
         outcomes[n] = place_on_coverage(cov, cover_n=n, method=method, time_limit=time_limit,
-                                        seed=seed, use_cache=use_cache, cache_dir=cache_dir)
+                                        seed=seed, use_cache=use_cache, cache_dir=cache_dir,
+                                        options=options)
         sel = outcomes[n].placement.selected
         if sel is None:
             raise _NoPlacement(n)

@@ -108,6 +108,24 @@ def test_place_with_miss_probability_searches_n(scenario, tmp_path, cache_env):
     assert min(d["success_per_trajectory"]) > 0.95
 
 
+def test_place_passes_method_options_and_records_them(scenario, tmp_path, cache_env):
+    csv = tmp_path / "p.csv"
+    r = _lpopt("place", scenario, "--no-rgbd", "--method", "lagrangian", "--option",
+               "lp_init=false", "--option", "max_iterations=300", "--option",
+               "step_factor=0.5", "--out", csv, "--json", env=cache_env)
+    assert r.returncode == 0, r.stderr
+    want = {"lp_init": False, "max_iterations": 300, "step_factor": 0.5}
+    d = json.loads(r.stdout)
+    assert d["options"] == want and d["method"] == "lagrangian"
+    meta = json.loads(Path(str(csv) + ".meta.json").read_text())
+    assert meta["options"] == want and meta["method"] == "lagrangian" and meta["seed"] == 0
+    v = _lpopt("verify", scenario, csv, "--no-rgbd", "--json", env=cache_env)
+    assert v.returncode == 0 and json.loads(v.stdout)["n_violating"] == 0
+    plain = _lpopt("place", scenario, "--no-rgbd", "--out", tmp_path / "q.csv", "--json",
+                   env=cache_env)
+    assert json.loads(plain.stdout)["options"] == {}
+
+
 def test_progress_bar_on_a_terminal_only(scenario, tmp_path, cache_env):
     master, slave = pty.openpty()
     # a fresh pty is 0 columns wide, which tqdm honours by printing nothing; make it 100
@@ -141,6 +159,13 @@ def test_progress_bar_on_a_terminal_only(scenario, tmp_path, cache_env):
     (["coverage", "{scen}", "--out", "x.txt"], ".npz"),
     (["verify", "{scen}", "missing.csv"], "missing.csv"),
     (["place", "{scen}", "--method", "magic", "--out", "x.csv"], "magic"),
+    (["place", "{scen}", "--method", "lagrangian", "--option", "lp_sahre=0.2", "--out",
+      "x.csv"], "--option lp_sahre=0.2: method 'lagrangian' has no option 'lp_sahre' (its "
+                "options: core, core_per_row"),
+    (["place", "{scen}", "--method", "highs", "--option", "mip_rel_gap=2", "--out", "x.csv"],
+     "options['mip_rel_gap']"),
+    (["place", "{scen}", "--method", "highs", "--option", "mip_rel_gap=0.1", "--budget", "3",
+      "--out", "x.csv"], "--option: the budget mode"),
 ])
 def test_errors_are_one_line_without_partial_files(args, match, scenario, tmp_path, cache_env):
     args = [a.replace("{scen}", str(scenario)) for a in args]

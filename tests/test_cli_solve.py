@@ -18,7 +18,7 @@ from lpopt.problem_io import save_problem
 
 ORLIB = Path(__file__).resolve().parent / "data" / "orlib"  # see its README.md
 KEYS = ["method", "status", "objective", "lower_bound", "gap", "n_selected", "selected",
-        "runtime_s", "n_rows", "n_cols"]
+        "runtime_s", "n_rows", "n_cols", "options"]
 
 
 def _run(*args):
@@ -109,6 +109,58 @@ def test_malformed_file_is_one_error_line(tmp_path, content, match):
 def test_bad_options(args, match):
     res = _run("solve", ORLIB / "scpe1.txt", *args)
     assert res.exit_code == 2 and match in res.stderr
+
+
+def test_option_reaches_the_method_and_is_recorded():
+    # scp41's LP is not integral: with 5 subgradient steps and no LP start the bound
+    # stays far from the optimum 429, with the LP start it is the LP value (rounded up).
+    base = ["solve", ORLIB / "scp41.txt", "--method", "lagrangian", "--seed", 0, "--json"]
+    res = _run(*base, "--option", "lp_init=false", "--option", "max_iterations=5",
+               "--option", "weighting_ratio=0")
+    assert res.exit_code == 0, res.output
+    few = json.loads(res.stdout)
+    assert few["options"] == {"lp_init": False, "max_iterations": 5, "weighting_ratio": 0}
+    assert check_feasible(read_orlib(ORLIB / "scp41.txt"), few["selected"]).ok
+    lp = json.loads(_run(*base, "--option", "lp_init=ipm", "--option",
+                         "max_iterations=5").stdout)
+    assert lp["options"] == {"lp_init": "ipm", "max_iterations": 5}
+    assert few["lower_bound"] < lp["lower_bound"] <= 429
+    plain = json.loads(_run(*base[:-1], "--json", "--time-limit", 5).stdout)
+    assert plain["options"] == {}
+    # floats, and an option of another method
+    res = _run("solve", ORLIB / "scpe1.txt", "--method", "highs", "--option",
+               "mip_rel_gap=0.5", "--json")
+    assert res.exit_code == 0 and json.loads(res.stdout)["options"] == {"mip_rel_gap": 0.5}
+    human = _run("solve", ORLIB / "scpe1.txt", "--method", "highs", "--option",
+                 "mip_rel_gap=0.5")
+    assert "options mip_rel_gap=0.5" in human.stdout
+
+
+@pytest.mark.parametrize("args, match", [
+    (["--method", "lagrangian", "--option", "lp_sahre=0.3"],
+     "--option lp_sahre=0.3: method 'lagrangian' has no option 'lp_sahre' (its options: "
+     "core, core_per_row, fix_fraction,"),
+    (["--method", "lagrangian", "--option", "lp_share=5"],
+     "--option lp_share=5: options['lp_share']: must lie in (0.0, 1.0), got 5"),
+    (["--method", "lagrangian", "--option", "lp_init=fast"], "options['lp_init']: must be"),
+    (["--method", "lagrangian", "--option", "max_iterations=1.5"],
+     "options['max_iterations']: must be an integer >= 1, got 1.5"),
+    (["--method", "lagrangian", "--option", "lp_share"], "--option 'lp_share': must be "
+     "KEY=VALUE"),
+    (["--method", "greedy", "--option", "x=1"], "method 'greedy' has no option 'x' (its "
+     "options: none)"),
+    (["--method", "highs", "--option", "mip_rel_gap=0.1", "--option", "mip_rel_gap=0.2"],
+     "'mip_rel_gap' is given twice"),
+])
+def test_bad_option_is_one_line_naming_it_and_the_keys(args, match):
+    res = _run("solve", ORLIB / "scpe1.txt", "--json", *args)
+    assert res.exit_code == 2 and res.stdout == ""
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("lpopt: error: --option"), res.stderr
+    assert match in lines[0]
+    method = args[1]
+    from lpopt.solvers import METHODS
+    assert ", ".join(sorted(METHODS[method].options)) in lines[0] or "none" in lines[0]
 
 
 def test_unknown_file_kind(tmp_path):

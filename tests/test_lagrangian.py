@@ -19,6 +19,9 @@ from lpopt.solvers.lagrangian import (
     _greedy_lagrangian_scan,
     _local_search,
     _weighting_search,
+    _wls_can_add,
+    _wls_flip,
+    _wls_gain,
     _wls_init,
     lagrangian_bound,
 )
@@ -314,18 +317,69 @@ def test_weighting_search_keeps_its_scores_and_finds_only_cheaper_feasible_place
         out = np.zeros(p.n_cols, np.bool_)
         found = _weighting_search(rp, rc, cp_, cr, need, costs, *state, target, 500,
                                   seed * 10 + chunk, out)
-        sel, cover, w, score = state[:4]
-        # the incremental scores equal their definition
+        sel, cover, w, score, slot = state[:5]
+        # the incremental scores equal their definition: stored for the selected columns,
+        # summed on demand (_wls_gain) for the others
         assert np.array_equal(cover, dense @ sel.astype(np.int64))
         crit = (cover <= need) * w
         short = (cover < need) * w
-        ref = np.where(sel, -(dense * crit[:, None]).sum(0), (dense * short[:, None]).sum(0))
-        assert np.allclose(score, ref)
+        assert np.allclose(score[sel], -(dense * crit[:, None]).sum(0)[sel])
+        gain = np.array([_wls_gain(cp_, cr, need, cover, w, k) for k in range(p.n_cols)])
+        assert np.allclose(gain[~sel], (dense * short[:, None]).sum(0)[~sel])
+        # every row lists exactly its selected columns
+        for i in range(p.n_rows):
+            listed = slot[rp[i]:rp[i] + cover[i]]
+            assert sorted(listed.tolist()) == np.flatnonzero(sel & (dense[i] > 0)).tolist()
         assert state[10][0] == int(np.sum(cover < need)) and state[10][1] == int(sel.sum())
+        unc = state[6][:state[10][0]]
+        assert sorted(unc.tolist()) == np.flatnonzero(cover < need).tolist()
         if np.isfinite(found):
             assert found < target and check_feasible(p, np.flatnonzero(out)).ok
             assert costs[out].sum() == pytest.approx(found)
             target = found
+
+
+@pytest.mark.parametrize("cover", [1, 2, 3])
+@pytest.mark.parametrize("seed", range(4))
+def test_unit_cost_weighting_search_reaches_the_optimum(seed, cover):
+    # Unit costs (lpopt's landmarks): LP roundings and the CFT phases alone miss the
+    # optimum on most of these at 300 iterations (21 of 36 with weighting_ratio=0, seeds
+    # 0-11); the weighting search's steps, due even when max_iterations ends the run,
+    # close them all.
+    p = random_problem(200 + seed, n_rows=150, n_cols=120, density=0.05, cover=cover,
+                       kind="unit")
+    exact = solve(p, "highs", seed=0, time_limit=60)
+    assert exact.status is Status.OPTIMAL
+    r = solve(p, "lagrangian", seed=0, options={"max_iterations": 300})
+    assert check_feasible(p, r.selected).ok
+    assert r.objective == exact.objective
+    assert r.lower_bound <= exact.objective
+    again = solve(p, "lagrangian", seed=0, options={"max_iterations": 300})
+    assert np.array_equal(again.selected, r.selected)
+    assert again.info["weighting_steps"] == r.info["weighting_steps"]
+
+
+def test_configuration_checking_waits_for_a_neighbour_to_flip():
+    # Columns 0 and 1 share row 0; column 2 shares no row with column 0.
+    p = CoverageProblem(np.array([[1, 1, 0], [1, 0, 0], [0, 0, 1]]))
+    rp, rc, cp_, cr, need, costs = kernel_arrays(p)
+    state = _wls_init(rp, rc, cp_, cr, need, costs, np.ones(3, np.bool_))
+    (sel, cover, w, score, slot, _, unc, upos, slist, spos, ints, _, row_flip,
+     left_at) = state
+    assert all(_wls_can_add(cp_, cr, row_flip, left_at, k) for k in range(3))
+
+    def flip(j, add):
+        _wls_flip(rp, cp_, cr, need, j, add, sel, cover, w, score, slot, unc, upos, slist,
+                  spos, ints, row_flip, left_at)
+
+    flip(0, False)
+    assert not _wls_can_add(cp_, cr, row_flip, left_at, 0)   # it just left
+    flip(2, False)
+    flip(2, True)
+    assert not _wls_can_add(cp_, cr, row_flip, left_at, 0)   # no neighbour of 0 flipped
+    flip(1, False)
+    assert _wls_can_add(cp_, cr, row_flip, left_at, 0)       # column 1 shares row 0
+    assert sorted(unc[:ints[0]].tolist()) == [0, 1] and cover.tolist() == [0, 0, 1]
 
 
 # ---------------------------------------------------------------- LP-dual start

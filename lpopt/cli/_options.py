@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import re
+
 import click
 
+from ..errors import InputError
 from ..solvers import METHODS
 
 __all__ = ["method_option", "workers_option", "scheduler_option", "time_limit_option",
-           "rgbd_option", "json_option"]
+           "rgbd_option", "json_option", "solver_options_option", "parse_solver_options"]
 
 #: ``--rgbd/--no-rgbd``: None keeps the scenario's own sensor configuration.
 rgbd_option = click.option("--rgbd/--no-rgbd", default=None,
@@ -56,3 +59,66 @@ def time_limit_option(help_text: str = "Time limit of the solve [s] (default: no
     return click.option("--time-limit", "time_limit",
                         type=click.FloatRange(min=0, min_open=True), default=None,
                         help=help_text)
+
+
+#: ``--option KEY=VALUE`` (repeatable): one option of the chosen method's ``solve()``.
+solver_options_option = click.option(
+    "--option", "solver_options", multiple=True, metavar="KEY=VALUE",
+    help="An option of the method, as solve(options=...) takes it (repeatable; see "
+         "--method's help for each method's keys). VALUE is read as an integer, a number, "
+         "true/false, or else a string: --option lp_init=ipm --option lp_share=0.3.")
+
+_INT = re.compile(r"[+-]?\d+")
+
+
+def _value(text: str):
+    """``KEY=VALUE``'s value: int, float, bool (true/false, any case) or the string."""
+    if _INT.fullmatch(text):
+        return int(text)
+    low = text.lower()
+    if low in ("true", "false"):
+        return low == "true"
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def parse_solver_options(method: str, items, *, time_limit=None) -> dict:
+    """The ``--option KEY=VALUE`` items as an options dict, checked against ``method``.
+
+    Keys are checked against ``METHODS[method].options``; values by solving a two-column
+    problem with them (the method's own checks, so the error is the one the real solve
+    would raise), before any long work. Every error is one :class:`InputError` line that
+    names the option and the method's keys.
+
+    >>> parse_solver_options("lagrangian", ["lp_init=ipm", "lp_share=0.25", "core=false"])
+    {'lp_init': 'ipm', 'lp_share': 0.25, 'core': False}
+    """
+    allowed = METHODS[method].options
+    keys = ", ".join(sorted(allowed)) or "none"
+    out = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise InputError(f"--option {item!r}: must be KEY=VALUE (method {method!r} "
+                             f"takes: {keys})")
+        if key not in allowed:
+            raise InputError(f"--option {item}: method {method!r} has no option {key!r} "
+                             f"(its options: {keys})")
+        if key in out:
+            raise InputError(f"--option {item}: {key!r} is given twice (method {method!r} "
+                             f"takes: {keys})")
+        out[key] = _value(text.strip())
+    if out:
+        from ..problem import CoverageProblem
+        from ..solvers import solve
+
+        probe = CoverageProblem([[1, 1]], costs=[1.0, 2.0], name="option-check")
+        try:
+            solve(probe, method, time_limit=time_limit, seed=0, options=dict(out))
+        except InputError as exc:
+            raise InputError(f"--option {' '.join(items)}: {exc} (method {method!r} "
+                             f"takes: {keys})") from None
+    return out

@@ -32,7 +32,14 @@ from ..solvers import METHODS
 from ..solvers.budget import BUDGET_METHODS
 from . import EXIT_NO_PLACEMENT, EXIT_NO_SAFE_COVER, emit_json, main
 from ._options import json_option as _JSON
-from ._options import method_option, scheduler_option, time_limit_option, workers_option
+from ._options import (
+    method_option,
+    parse_solver_options,
+    scheduler_option,
+    solver_options_option,
+    time_limit_option,
+    workers_option,
+)
 from ._options import rgbd_option as _RGBD
 
 _FORCE = click.option("--force", is_flag=True,
@@ -87,6 +94,7 @@ def coverage_cmd(scenario, rgbd, out, workers, scheduler, reference, force, as_j
 @method_option("highs")
 @time_limit_option()
 @click.option("--seed", default=0, show_default=True, type=int, help="Solver seed.")
+@solver_options_option
 @click.option("--miss-prob", type=click.FloatRange(0, 1), default=None,
               help="Miss probability gamma_f: search the smallest cover factor instead of --cover.")
 @click.option("--confidence", type=click.FloatRange(0, 1, max_open=True), default=0.95,
@@ -108,8 +116,9 @@ def coverage_cmd(scenario, rgbd, out, workers, scheduler, reference, force, as_j
 @click.option("--no-cache", is_flag=True, help="Rebuild the coverage matrix.")
 @_FORCE
 @_JSON
-def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, miss_prob, confidence, out,
-              fixed_csv, budget, pareto_csv, workers, scheduler, no_cache, force, as_json):
+def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, solver_options, miss_prob,
+              confidence, out, fixed_csv, budget, pareto_csv, workers, scheduler, no_cache,
+              force, as_json):
     """Place landmarks for SCENARIO and write them as CSV.
 
     Exit code 0 with a placement, 1 when the solver returns none, 4 when --miss-prob finds
@@ -124,6 +133,10 @@ def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, miss_prob, conf
     if miss_prob is not None and (budget is not None or pareto_csv is not None):
         raise InputError("--miss-prob searches a cover factor for a full cover; it cannot be "
                          "combined with --budget or --pareto")
+    if solver_options and (budget is not None or pareto_csv is not None):
+        raise InputError("--option: the budget mode (--budget, --pareto) takes no method "
+                         "options; drop --option or --budget/--pareto")
+    options = parse_solver_options(method, solver_options, time_limit=time_limit)
     t0 = time.perf_counter()
     scen = _scenario(scenario, rgbd)
     if fixed_csv is not None:
@@ -163,15 +176,17 @@ def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, miss_prob, conf
     search_status = None
     if miss_prob is not None:
         res = search_cover_factor(scen, cov, miss_prob=miss_prob, confidence=confidence,
-                                  method=method, time_limit=time_limit, seed=seed)
+                                  method=method, time_limit=time_limit, seed=seed,
+                                  options=options or None)
         outcome = res.outcome
         extra = res.summary()
         search_status = res.result.status
     else:
         outcome = place_on_coverage(cov, cover_n=cover_n, method=method, time_limit=time_limit,
-                                    seed=seed, fixed=fixed)
+                                    seed=seed, fixed=fixed, options=options or None)
     pl = outcome.placement
     summary = placement_summary(pl, outcome.n_rows, outcome.n_cols)
+    summary["options"] = options
     summary.update(n_candidates=cov.n_candidates, n_clauses=cov.n_clauses,
                    cover_n=outcome.cover_n, n_capped=outcome.n_capped, **extra)
     if fixed is not None:
@@ -184,8 +199,9 @@ def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, miss_prob, conf
         summary["status"] = search_status
     if pl.selected is not None and search_status != "SOLVER_FAILED":
         write_placement_csv(out, cov.candidates, pl.selected, {
-            "scenario": scen.to_dict(), "method": method, "cover_n": outcome.cover_n,
-            "time_limit_s": time_limit, "seed": seed, "miss_prob": miss_prob,
+            "scenario": scen.to_dict(), "method": method, "options": options,
+            "cover_n": outcome.cover_n, "time_limit_s": time_limit, "seed": seed,
+            "miss_prob": miss_prob,
             "confidence": confidence if miss_prob is not None else None,
             "status": summary["status"], "objective": pl.objective,
             "lower_bound": pl.lower_bound, "reduction": outcome.reduction,

@@ -15,7 +15,12 @@ from ..orlib import packaged_instance_path, packaged_instances, read_orlib
 from ..problem_io import load_problem
 from ..solvers import METHODS, solve
 from . import emit_json, main
-from ._options import method_option, time_limit_option
+from ._options import (
+    method_option,
+    parse_solver_options,
+    solver_options_option,
+    time_limit_option,
+)
 
 __all__ = ["solve_command", "load_any_problem", "resolve_problem_path"]
 
@@ -67,8 +72,10 @@ def load_any_problem(path: str | Path):
 @time_limit_option()
 @click.option("--unit-costs", is_flag=True, help="Set every column cost to 1.")
 @click.option("--seed", type=int, default=None, help="Seed for deterministic results.")
+@solver_options_option
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
-def solve_command(problem_path, cover, method, time_limit, unit_costs, seed, as_json):
+def solve_command(problem_path, cover, method, time_limit, unit_costs, seed, solver_options,
+                  as_json):
     """Solve the set-multicover PROBLEM (OR-Library scp*/rail* file or lpopt .npz).
 
     PROBLEM may also be the name of an OR-Library instance shipped with lpopt:
@@ -81,6 +88,7 @@ def solve_command(problem_path, cover, method, time_limit, unit_costs, seed, as_
         _io.set_quiet(True)
     if method not in METHODS:
         raise InputError(f"--method: must be one of {', '.join(METHODS)}; got {method!r}")
+    options = parse_solver_options(method, solver_options, time_limit=time_limit)
     problem = load_any_problem(problem_path)
     if unit_costs:
         problem = problem.unit_costs()
@@ -94,7 +102,7 @@ def solve_command(problem_path, cover, method, time_limit, unit_costs, seed, as_
         if n_capped:
             logger.warning("%d rows have fewer than %d columns: their need was capped",
                            n_capped, cover)
-    result = solve(problem, method, time_limit=time_limit, seed=seed)
+    result = solve(problem, method, time_limit=time_limit, seed=seed, options=options or None)
     payload = {
         "method": result.method,
         "status": result.status.value,
@@ -106,6 +114,7 @@ def solve_command(problem_path, cover, method, time_limit, unit_costs, seed, as_
         "runtime_s": result.runtime_s,
         "n_rows": problem.n_rows,
         "n_cols": problem.n_cols,
+        "options": options,
     }
     if as_json:
         emit_json(payload)
@@ -113,8 +122,10 @@ def solve_command(problem_path, cover, method, time_limit, unit_costs, seed, as_
         lb = "-" if result.lower_bound is None else f"{result.lower_bound:g}"
         gap = "-" if result.gap is None else f"{100 * result.gap:.2f}%"
         obj = "-" if result.objective is None else f"{result.objective:g}"
+        opts = "".join(f" {k}={v}" for k, v in options.items())
         click.echo(f"{problem.name or Path(problem_path).name}: {problem.n_rows} rows x "
-                   f"{problem.n_cols} columns, method {result.method}")
+                   f"{problem.n_cols} columns, method {result.method}"
+                   + (f" (options{opts})" if opts else ""))
         click.echo(f"status {result.status.value}  objective {obj}  lower bound {lb}  "
                    f"gap {gap}  selected {result.n_selected if result.selected is not None else '-'}"
                    f"  time {result.runtime_s:.3f} s")

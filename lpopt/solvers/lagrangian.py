@@ -55,8 +55,9 @@ LAGRANGIAN_OPTIONS = {
                           "placement, an integer >= 0 (default 3 without a time limit, "
                           "unlimited with one)",
     "weighting_ratio": "steps of the row-weighting local search per subgradient iteration, "
-                       "a number >= 0 (default 50 when all costs are equal, else 10; 0 "
-                       "turns it off)",
+                       "a number >= 0 (default when all costs are equal, where it is the "
+                       "main primal heuristic and runs on the whole problem: 1000 with a "
+                       "time limit, 100 without; else 10, on the core; 0 turns it off)",
     "local_search": "drop redundant columns and try add-one/drop-some swaps on every "
                     "heuristic placement (default True)",
     "lp_init": "start the multipliers from the LP dual solved by HiGHS: 'auto' (default: "
@@ -72,7 +73,8 @@ _LP_AUTO_NNZ = 5_000_000
 
 _PERIOD = 20        # step-factor adaptation period p (CFT)
 _SCAN_MAX_COLS = 8000  # the greedy scans instead of using a heap up to this many columns
-_WLS_CHUNK = 5000  # weighting-search steps between two budget checks
+_WLS_CHUNK = 1000  # weighting-search steps between two budget checks
+_WLS_PER_GREEDY = 10  # equal costs: a heuristic greedy counts as this many iterations
 _STALL = 300        # a subgradient phase ends when its bound gains < 0.1% over this many steps
 
 
@@ -455,9 +457,22 @@ def _local_search(row_ptr, row_cols, col_ptr, col_rows, need, costs, selected, c
 
 
 @njit(cache=True)
-def _wls_flip(row_ptr, row_cols, col_ptr, col_rows, need, j, add, sel, cover, w, score,
-              conf, unc, upos, n_unc, slist, spos, n_sel):
-    """Add (``add``) or remove column j and update scores, conf flags and the lists."""
+def _wls_flip(row_ptr, col_ptr, col_rows, need, j, add, sel, cover, w, score, slot,
+              unc, upos, slist, spos, ints, row_flip, left_at):
+    """Add (``add``) or remove column j; update cover, the selected scores and the lists.
+
+    ``slot[row_ptr[i]:row_ptr[i] + cover[i]]`` lists the selected columns of row i, so a
+    flip touches only the selected columns of j's rows: O(|j| x max cover). A selected
+    column's score is minus the weight of its critical rows (cover <= need); unselected
+    scores are not stored (:func:`_wls_gain` computes them when needed). ``row_flip[i]``
+    is the flip count of the last flip of a column of row i and ``left_at[j]`` that of
+    j's last removal: configuration checking reads them (:func:`_wls_can_add`).
+    ``ints = [n_unc, n_sel, step, tabu, flips]``.
+    """
+    n_unc = ints[0]
+    n_sel = ints[1]
+    flips = ints[4] + 1
+    ints[4] = flips
     if add:
         sel[j] = True
         slist[n_sel] = j
@@ -471,50 +486,68 @@ def _wls_flip(row_ptr, row_cols, col_ptr, col_rows, need, j, add, sel, cover, w,
         spos[last] = t
         n_sel -= 1
         spos[j] = -1
-        conf[j] = False
+        left_at[j] = flips
     own = 0.0
     for p in range(col_ptr[j], col_ptr[j + 1]):
         i = col_rows[p]
+        row_flip[i] = flips
         c = cover[i]
         b = need[i]
-        du = 0.0   # score change of the unselected columns of row i
-        ds = 0.0   # score change of the other selected columns of row i
+        base = row_ptr[i]
         if add:
+            if c == b:           # row i over-covered now: the others stop being critical
+                for t in range(base, base + c):
+                    score[slot[t]] += w[i]
+            slot[base + c] = j
             cover[i] = c + 1
             if c + 1 <= b:
                 own -= w[i]
-            if c + 1 == b:       # row i satisfied: no gain for the unselected any more
-                du = -w[i]
+            if c + 1 == b:       # row i satisfied
                 t = upos[i]
                 last = unc[n_unc - 1]
                 unc[t] = last
                 upos[last] = t
                 upos[i] = -1
                 n_unc -= 1
-            elif c == b:         # row i over-covered: no loss for the other selected
-                ds = w[i]
         else:
+            for t in range(base, base + c):
+                if slot[t] == j:
+                    slot[t] = slot[base + c - 1]
+                    break
             cover[i] = c - 1
-            if c - 1 < b:
-                own += w[i]
-            if c == b:           # row i short again: gain for the unselected
-                du = w[i]
+            if c == b + 1:       # row i exactly covered now: the others become critical
+                for t in range(base, base + c - 1):
+                    score[slot[t]] -= w[i]
+            elif c == b:         # row i short again
                 unc[n_unc] = i
                 upos[i] = n_unc
                 n_unc += 1
-            elif c == b + 1:     # row i exactly covered: loss for the other selected
-                ds = -w[i]
-        for q in range(row_ptr[i], row_ptr[i + 1]):
-            k = row_cols[q]
-            if k == j:
-                continue
-            conf[k] = True
-            if sel[k]:
-                score[k] += ds
-            else:
-                score[k] += du
-    score[j] = own
-    return n_unc, n_sel
+    score[j] = own if add else 0.0
+    ints[0] = n_unc
+    ints[1] = n_sel
+
+
+@njit(cache=True, inline="always")
+def _wls_gain(col_ptr, col_rows, need, cover, w, k):
+    """Score of the unselected column k: the weight of its rows short of their need."""
+    g = 0.0
+    for p in range(col_ptr[k], col_ptr[k + 1]):
+        i = col_rows[p]
+        if cover[i] < need[i]:
+            g += w[i]
+    return g
+
+
+@njit(cache=True, inline="always")
+def _wls_can_add(col_ptr, col_rows, row_flip, left_at, k):
+    """Configuration checking: k never left, or a column sharing a row with k has flipped
+    since k left (Gao, Weise & Li 2015's canAdd, read from per-row flip counts)."""
+    if left_at[k] < 0:
+        return True
+    for p in range(col_ptr[k], col_ptr[k + 1]):
+        if row_flip[col_rows[p]] > left_at[k]:
+            return True
+    return False
 
 
 @njit(cache=True)
@@ -536,8 +569,9 @@ def _wls_pick_removal(slist, n_sel, score, costs, stamp, tabu):
 def _wls_init(row_ptr, row_cols, col_ptr, col_rows, need, costs, start):
     """Weighting-search state for the feasible mask ``start`` (weights 1).
 
-    Returns (sel, cover, w, score, conf, stamp, unc, upos, slist, spos, ints, cost) with
-    ``ints = [n_unc, n_sel, step, tabu]`` and ``cost`` a 1-element array.
+    Returns (sel, cover, w, score, slot, stamp, unc, upos, slist, spos, ints, cost,
+    row_flip, left_at) with ``ints = [n_unc, n_sel, step, tabu, flips]`` and ``cost`` a
+    1-element array.
     """
     n_rows = row_ptr.size - 1
     n_cols = col_ptr.size - 1
@@ -545,41 +579,37 @@ def _wls_init(row_ptr, row_cols, col_ptr, col_rows, need, costs, start):
     cover = np.zeros(n_rows, dtype=np.int64)
     w = np.ones(n_rows)
     score = np.zeros(n_cols)
-    conf = np.ones(n_cols, dtype=np.bool_)
+    slot = np.empty(max(1, row_cols.size), dtype=np.int64)
     stamp = np.zeros(n_cols, dtype=np.int64)
     unc = np.empty(n_rows, dtype=np.int64)
     upos = np.full(n_rows, -1, dtype=np.int64)
     slist = np.empty(n_cols, dtype=np.int64)
     spos = np.full(n_cols, -1, dtype=np.int64)
+    row_flip = np.zeros(n_rows, dtype=np.int64)
+    left_at = np.full(n_cols, -1, dtype=np.int64)
     n_unc = 0
-    n_sel = 0
     for i in range(n_rows):   # empty placement: every row with a need is short
         if need[i] > 0:
             unc[n_unc] = i
             upos[i] = n_unc
             n_unc += 1
-    for j in range(n_cols):
-        g = 0.0
-        for p in range(col_ptr[j], col_ptr[j + 1]):
-            if need[col_rows[p]] > 0:
-                g += 1.0
-        score[j] = g
+    ints = np.array([n_unc, 0, 0, -1, 0], dtype=np.int64)
     cost = np.zeros(1)
     for j in range(n_cols):
         if start[j]:
-            n_unc, n_sel = _wls_flip(row_ptr, row_cols, col_ptr, col_rows, need, j, True, sel,
-                                     cover, w, score, conf, unc, upos, n_unc, slist, spos,
-                                     n_sel)
+            _wls_flip(row_ptr, col_ptr, col_rows, need, j, True, sel, cover, w, score, slot,
+                      unc, upos, slist, spos, ints, row_flip, left_at)
             cost[0] += costs[j]
-    conf[:] = True
-    ints = np.array([n_unc, n_sel, 0, -1], dtype=np.int64)
-    return sel, cover, w, score, conf, stamp, unc, upos, slist, spos, ints, cost
+    row_flip[:] = 0
+    ints[4] = 0
+    return (sel, cover, w, score, slot, stamp, unc, upos, slist, spos, ints, cost, row_flip,
+            left_at)
 
 
 @njit(cache=True)
 def _weighting_search(row_ptr, row_cols, col_ptr, col_rows, need, costs, sel, cover, w,
-                      score, conf, stamp, unc, upos, slist, spos, ints, cost, target,
-                      n_steps, seed, best):
+                      score, slot, stamp, unc, upos, slist, spos, ints, cost, row_flip,
+                      left_at, target, n_steps, seed, best):
     """Row-weighting local search for a placement cheaper than ``target``; resumable.
 
     RWLS (Gao, Weise, Li 2015) extended to costs and needs: row weights ``w_i`` (start 1);
@@ -589,54 +619,52 @@ def _weighting_search(row_ptr, row_cols, col_ptr, col_rows, need, costs, sel, co
     and the selected column of highest score per cost leaves; columns also leave while the
     cost is not below the goal. Each step then swaps: the best-scoring selected column (not
     the one just added) leaves, and for a random short row its best-scoring column enters
-    (only columns whose neighbourhood changed since they left: configuration checking),
+    (only columns a neighbour of which flipped since they left: configuration checking),
     ties to the least recently flipped; the weights of the short rows then grow by 1.
     The state arrays come from :func:`_wls_init` and carry over between calls.
+
+    A step costs O(sum of |k| over the columns k of the chosen short row) for the entering
+    column, plus O(|S|) for the leaving one and O(|j| x cover) per flip: unselected scores
+    are computed only for the columns of that row, so a weight increase costs O(cover_i).
 
     Returns the cost of the best placement found, written to ``best`` (``inf`` when none
     was cheaper than ``target``).
     """
     np.random.seed(seed)
-    n_unc = ints[0]
-    n_sel = ints[1]
     step = ints[2]
-    tabu = ints[3]
     c_now = cost[0]
     best_cost = np.inf
     goal = target
     eps = 1e-9 * max(1.0, abs(target))
     for _ in range(n_steps):
         step += 1
-        while n_unc == 0 and n_sel > 0:
+        while ints[0] == 0 and ints[1] > 0:
             if c_now < goal - eps:
                 best_cost = c_now
                 goal = c_now
                 best[:] = sel
-            j = _wls_pick_removal(slist, n_sel, score, costs, stamp, -1)
-            n_unc, n_sel = _wls_flip(row_ptr, row_cols, col_ptr, col_rows, need, j, False,
-                                     sel, cover, w, score, conf, unc, upos, n_unc, slist,
-                                     spos, n_sel)
+            j = _wls_pick_removal(slist, ints[1], score, costs, stamp, -1)
+            _wls_flip(row_ptr, col_ptr, col_rows, need, j, False, sel, cover, w, score, slot,
+                      unc, upos, slist, spos, ints, row_flip, left_at)
             c_now -= costs[j]
             stamp[j] = step
-        if n_unc == 0:
+        if ints[0] == 0:
             break
-        while c_now >= goal - eps and n_sel > 0:
-            j = _wls_pick_removal(slist, n_sel, score, costs, stamp, tabu)
+        while c_now >= goal - eps and ints[1] > 0:
+            j = _wls_pick_removal(slist, ints[1], score, costs, stamp, ints[3])
             if j < 0:
                 break
-            n_unc, n_sel = _wls_flip(row_ptr, row_cols, col_ptr, col_rows, need, j, False,
-                                     sel, cover, w, score, conf, unc, upos, n_unc, slist,
-                                     spos, n_sel)
+            _wls_flip(row_ptr, col_ptr, col_rows, need, j, False, sel, cover, w, score, slot,
+                      unc, upos, slist, spos, ints, row_flip, left_at)
             c_now -= costs[j]
             stamp[j] = step
-        j = _wls_pick_removal(slist, n_sel, score, costs, stamp, tabu)
+        j = _wls_pick_removal(slist, ints[1], score, costs, stamp, ints[3])
         if j >= 0:
-            n_unc, n_sel = _wls_flip(row_ptr, row_cols, col_ptr, col_rows, need, j, False,
-                                     sel, cover, w, score, conf, unc, upos, n_unc, slist,
-                                     spos, n_sel)
+            _wls_flip(row_ptr, col_ptr, col_rows, need, j, False, sel, cover, w, score, slot,
+                      unc, upos, slist, spos, ints, row_flip, left_at)
             c_now -= costs[j]
             stamp[j] = step
-        r = unc[np.random.randint(0, n_unc)]
+        r = unc[np.random.randint(0, ints[0])]
         bk = -1
         bv = -np.inf
         fallback = -1
@@ -645,38 +673,32 @@ def _weighting_search(row_ptr, row_cols, col_ptr, col_rows, need, costs, sel, co
             k = row_cols[q]
             if sel[k]:
                 continue
-            v = score[k] / costs[k]
-            if conf[k] and (bk < 0 or v > bv or (v == bv and stamp[k] < stamp[bk])):
-                bv = v
-                bk = k
+            v = _wls_gain(col_ptr, col_rows, need, cover, w, k) / costs[k]
+            if v > bv or (v == bv and stamp[k] < stamp[bk]):
+                if _wls_can_add(col_ptr, col_rows, row_flip, left_at, k):
+                    bv = v
+                    bk = k
             if fallback < 0 or v > fv or (v == fv and stamp[k] < stamp[fallback]):
                 fv = v
                 fallback = k
         if bk < 0:
             bk = fallback
         if bk >= 0:
-            n_unc, n_sel = _wls_flip(row_ptr, row_cols, col_ptr, col_rows, need, bk, True,
-                                     sel, cover, w, score, conf, unc, upos, n_unc, slist,
-                                     spos, n_sel)
+            _wls_flip(row_ptr, col_ptr, col_rows, need, bk, True, sel, cover, w, score, slot,
+                      unc, upos, slist, spos, ints, row_flip, left_at)
             c_now += costs[bk]
             stamp[bk] = step
-            tabu = bk
-        for t in range(n_unc):
+            ints[3] = bk
+        for t in range(ints[0]):
             i = unc[t]
             w[i] += 1.0
-            for q in range(row_ptr[i], row_ptr[i + 1]):
-                k = row_cols[q]
-                if sel[k]:
-                    score[k] -= 1.0
-                else:
-                    score[k] += 1.0
-    if n_unc == 0 and c_now < goal - eps:
+            base = row_ptr[i]
+            for q in range(base, base + cover[i]):
+                score[slot[q]] -= 1.0
+    if ints[0] == 0 and c_now < goal - eps:
         best_cost = c_now
         best[:] = sel
-    ints[0] = n_unc
-    ints[1] = n_sel
     ints[2] = step
-    ints[3] = tabu
     cost[0] = c_now
     return best_cost
 
@@ -758,7 +780,8 @@ def _parse_options(options, time_limit, unit_costs):
         raise InputError("options['max_iterations']: None (no limit) needs a time_limit or "
                          "max_stall_restarts")
     out["weighting_ratio"] = _float_option(opts, "weighting_ratio",
-                                           50.0 if unit_costs else 10.0, 0.0, 1e6, False,
+                                           (1000.0 if time_limit is not None else 100.0)
+                                           if unit_costs else 10.0, 0.0, 1e6, False,
                                            False)
     core = opts.get("core", "auto")
     if core not in ("auto", True, False):
@@ -817,6 +840,8 @@ class _Search:
         self.wls = None              # weighting-search state on the current core
         self.wls_core = None
         self.wls_steps = 0
+        # equal costs: the weighting search works on the whole problem (see weighting())
+        self.wls_full = bool(self.n and np.all(problem.costs == problem.costs[0]))
         self.core_cols = None
         self.lp_s = 0.0
         self.lp_status = ""
@@ -851,13 +876,14 @@ class _Search:
         g = self.o["mip_rel_gap"]
         return g > 0 and self.ub > 0 and (self.ub - lb) / self.ub <= g
 
-    def check(self, steps=0):
+    def check(self, steps=0, iterations=True):
+        """Raise _Stop on a proof, the time limit or (``iterations``) the iteration limit."""
         self.iterations += steps
         if self.proven():
             self.stopped_by = "proof"
             raise _Stop
         mx = self.o["max_iterations"]
-        if mx is not None and self.iterations >= mx:
+        if iterations and mx is not None and self.iterations >= mx:
             self.stopped_by = "iterations"
             raise _Stop
         if self.deadline is not None and time.perf_counter() >= self.deadline:
@@ -1110,6 +1136,8 @@ class _Search:
             cand = np.argsort(np.where(fixed, -np.inf, self.rcost), kind="stable")
             self.heuristic_solution(u, resid, active, fixed, "heuristic phase", cand)
             self.check(done)
+            if self.wls_full:
+                self.weighting()
             if flag == 1:
                 break
         self.weighting()
@@ -1135,6 +1163,8 @@ class _Search:
             unfixed = first and not fixed.any()
             if unfixed:
                 u = self.unfixed_phase(u, 10 * self.m + 1000)
+                if self.wls_full:
+                    self.weighting()
                 rp, rcols, cp_, cr, need, costs = self.core
                 fixed = np.zeros(self.nc, np.bool_)
                 active = np.ones(self.nc, np.bool_)
@@ -1160,30 +1190,40 @@ class _Search:
             first = False
 
     def weighting(self):
-        """Row-weighting local search on the core, as many steps as its share is due.
+        """Row-weighting local search, as many steps as its share is due.
 
-        Its state (weights, placement) carries over between calls while the core stays the
-        same; it is re-started from the incumbent on a new core. Every placement it finds is
-        cheaper than the incumbent at the time.
+        With equal costs it runs on the whole problem and its state (weights, placement,
+        timestamps) carries over for the whole run: there it is the main primal heuristic
+        (RWLS is the state of the art for unicost set covering). With unequal costs it runs
+        on the core, re-started from the incumbent on a new core. Every placement it finds
+        is cheaper than the incumbent at the time.
         """
         ratio = self.o["weighting_ratio"]
-        due = int(ratio * self.iterations) - self.wls_steps
+        work = self.iterations + (_WLS_PER_GREEDY * self.greedy_runs if self.wls_full else 0)
+        due = int(ratio * work) - self.wls_steps
         while due > 0:
-            rp, rcols, cp_, cr, need, costs = self.core
-            if self.wls is None or self.wls_core is not self.core:
-                self.wls = _wls_init(rp, rcols, cp_, cr, need, costs,
-                                     self.core_mask(self.best))
-                self.wls_core = self.core
+            arrays = self.full if self.wls_full else self.core
+            rp, rcols, cp_, cr, need, costs = arrays
+            if self.wls is None or self.wls_core is not arrays:
+                start = np.zeros(self.n, np.bool_) if self.wls_full else None
+                if start is not None:
+                    start[self.best] = True
+                else:
+                    start = self.core_mask(self.best)
+                self.wls = _wls_init(rp, rcols, cp_, cr, need, costs, start)
+                self.wls_core = arrays
             n_do = min(due, _WLS_CHUNK)
-            out = np.zeros(self.nc, np.bool_)
+            out = np.zeros(cp_.size - 1, np.bool_)
             found = _weighting_search(rp, rcols, cp_, cr, need, costs, *self.wls,
                                       float(self.ub), n_do,
                                       int(self.rng.integers(0, 2**31 - 1)), out)
             self.wls_steps += n_do
             due -= n_do
             if math.isfinite(found):
-                self.offer(self.core_cols[np.flatnonzero(out)], "weighting search")
-            self.check()
+                cols = np.flatnonzero(out)
+                self.offer(cols if self.wls_full else self.core_cols[cols], "weighting search")
+            # its share is counted in iterations, so it may finish it past max_iterations
+            self.check(iterations=False)
 
     def refinement_fixing(self, u, pi):
         """Fix the best placement's columns of least 'gap contribution' covering pi of rows."""
@@ -1391,11 +1431,24 @@ def lagrangian(problem: CoverageProblem, *, time_limit=None, seed=None,
     multipliers perturbed by a seeded factor in [0.7, 1.3].
 
     **Weighting search.** Between the phases a row-weighting local search (RWLS of Gao,
-    Weise & Li 2015, with costs and needs) runs on the core from the incumbent, for
+    Weise & Li 2015, with costs and needs) runs from the incumbent, for
     ``weighting_ratio`` steps per subgradient iteration; its row weights carry over between
-    its turns. It offers only placements cheaper than the incumbent. On unit costs it is
-    what closes the last one or two columns to the best known values; on weighted costs
-    the three phases do most of the work (hence the lower default ratio).
+    its turns. It offers only placements cheaper than the incumbent. Each step swaps two
+    columns: the selected column of highest score (least weight it alone keeps covered,
+    per cost; not the one just added) leaves, a random row short of its need is drawn and
+    its column of highest score (weight of the short rows it covers, per cost) enters,
+    among the columns a neighbour of which flipped since they last left (configuration
+    checking); ties go to the least recently flipped (timestamps); then the weights of the
+    short rows grow by 1. Scores are incremental: a row lists its selected columns, so a
+    flip or a weight increase touches only those; an entering column's score is summed over
+    its rows when it is a candidate. With equal costs (lpopt's landmarks) it is the main
+    primal heuristic: it runs on the whole problem, keeps its state for the whole run and
+    gets 1000 steps per subgradient iteration with a time limit (100 without, to bound the
+    work of a run without one), which under a time limit is nearly all of the time after
+    the first subgradient and heuristic phases (rail516 with unit costs:
+    134, the optimum, at 10 s, where the search at 50 steps per iteration on the core
+    reached 155). With unequal costs it runs on the core, restarted from the incumbent on
+    every new core, at 10 steps per iteration: there the three phases do most of the work.
 
     **Stopping.** The bound proving the incumbent (or ``mip_rel_gap``), the time limit,
     ``max_iterations``, or ``max_stall_restarts`` restarts in a row with no better
@@ -1405,7 +1458,8 @@ def lagrangian(problem: CoverageProblem, *, time_limit=None, seed=None,
     **Cost.** A subgradient step is O(nnz(core) + n_rows); a greedy O(n_core x picks +
     nnz(core)) (a lazy heap, O(nnz log n), on cores over 8000 columns); a local-search
     pass O(sum over candidates k of their critical rows' covers x column sizes); a
-    weighting-search step O(sum of the row sizes of the flipped columns). Memory O(nnz).
+    weighting-search step O(sum of the column sizes of one short row's columns + |S| +
+    the covers of the flipped columns' rows). Memory O(nnz).
     The first call in a fresh environment compiles the kernels (numba, cached on disk
     afterwards), and that time counts against ``time_limit``.
 
@@ -1430,6 +1484,11 @@ def lagrangian(problem: CoverageProblem, *, time_limit=None, seed=None,
             search.stopped_by = "done"
     except _Stop:
         pass
+    if search.stopped_by in ("iterations", "stall", "done") and search.best is not None:
+        try:   # the weighting steps still due for the iterations done
+            search.weighting()
+        except _Stop:
+            pass
     info = {
         "iterations": int(search.iterations),
         "best_bound": None if not math.isfinite(search.lb) else float(search.lb),
