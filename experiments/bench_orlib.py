@@ -1,9 +1,10 @@
 """OR-Library benchmark: every instance, both cost variants, every solver method.
 
-Writes ``results/orlib.csv`` (atomically, at the end; ``--out`` for another name) with the columns
-instance, costs, best_known, method, status, objective, lower_bound, gap_to_best_pct,
-runtime_s, seed, time_limit_s, n_rows, n_cols, and prints a summary per method (mean and
-max gap to the best known value, total time) plus the checks of issue 2 (criteria 3, 5, 6).
+Writes ``results/orlib.csv`` and its ``.meta.json`` (atomically, at the end; ``--out`` for
+another name) with the columns instance, costs, best_known, method, status, objective,
+lower_bound, gap_to_best_pct, runtime_s, seed, time_limit_s, n_rows, n_cols, and prints a
+summary per method (mean and max gap to the best known value, total time) plus the checks
+of issue 2 (criteria 3, 5, 6).
 
 Usage::
 
@@ -31,6 +32,7 @@ import argparse
 import csv
 import logging
 import math
+import os
 import re
 import sys
 import time
@@ -41,6 +43,7 @@ import numpy as np
 from lpopt._io import atomic_open
 from lpopt.orlib import read_orlib
 from lpopt.problem import CoverageProblem, check_feasible
+from lpopt.provenance import write_meta
 from lpopt.solvers import METHODS, solve
 
 ORTOOLS_METHODS = ["ortools-greedy", "ortools-gls"]
@@ -270,6 +273,11 @@ def main(argv=None) -> int:
     warm_up()
     rows = run(args.data, args.instances, args.methods, args.costs, args.time_limit, args.seed)
     write_csv(rows, args.out)
+    write_meta(args.out, data=str(args.data), source=SOURCE,
+               instances=sorted({r["instance"] for r in rows}), methods=args.methods,
+               costs=args.costs, time_limit_s=args.time_limit, seed=args.seed,
+               load_average=list(os.getloadavg()),
+               note="wall-clock times on a shared machine; load_average at the end of the run")
     print(summarise(rows))
     print(f"\nwrote {args.out} ({len(rows)} rows) in {time.perf_counter() - t0:.1f} s")
     return 0

@@ -7,7 +7,8 @@ import re
 import click
 
 from ..errors import InputError
-from ..solvers import METHODS
+from ..problem import CoverageProblem
+from ..solvers import METHODS, solve
 
 __all__ = ["method_option", "workers_option", "scheduler_option", "time_limit_option",
            "rgbd_option", "json_option", "solver_options_option", "parse_solver_options"]
@@ -112,9 +113,6 @@ def parse_solver_options(method: str, items, *, time_limit=None) -> dict:
                              f"takes: {keys})")
         out[key] = _value(text.strip())
     if out:
-        from ..problem import CoverageProblem
-        from ..solvers import solve
-
         probe = CoverageProblem([[1, 1]], costs=[1.0, 2.0], name="option-check")
         try:
             solve(probe, method, time_limit=time_limit, seed=0, options=dict(out))
