@@ -139,10 +139,24 @@ class PreparedCover:
     n_capped: int
     problem: CoverageProblem | None = None
     fixed: FixedColumns | None = None
+    _exact: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
-    def to_original(self, selected, *, reduced: bool = True) -> np.ndarray:
-        """Candidate indices of a placement of the reduced problem (``reduced=False``: of
-        ``problem``), installed markers included."""
+    def exact_reduction(self) -> Reduction:
+        """The column pass on top of :attr:`reduction` (multicover column dominance, rows
+        re-dominated, to a fixpoint; :func:`lpopt.reduce.reduce_problem` with
+        ``columns=True``), made once: exact, so the exact methods solve it (the heuristics
+        keep :attr:`reduction`, whose matrix is the one the tables' greedy columns mean)."""
+        if "reduction" not in self._exact:
+            self._exact["reduction"] = reduce_problem(self.reduction.problem, columns=True)
+        return self._exact["reduction"]
+
+    def to_original(self, selected, *, reduced: bool = True,
+                    exact: bool = False) -> np.ndarray:
+        """Candidate indices of a placement of the reduced problem (``exact``: of
+        :meth:`exact_reduction`'s problem; ``reduced=False``: of ``problem``), installed
+        markers included."""
+        if exact:
+            selected = self.exact_reduction().to_original(selected)
         sel = self.reduction.to_original(selected) if reduced \
             else np.sort(np.asarray(selected, dtype=np.int64))
         return sel if self.fixed is None else self.fixed.to_original(sel)
@@ -209,7 +223,11 @@ def place_on_coverage(cov: CoverageResult, *, cover_n: int | None = None, method
     if unreduced and prepared.problem is None:
         raise InputError(f"method {method!r} needs the unreduced problem: prepare it with "
                          f"prepare_cover")
-    target = prepared.problem if unreduced else red.problem
+    # exact methods solve the column-reduced problem: same optimum, far smaller at scale
+    # (the 30k-candidate office: 72 markers proven in 0.6 s, against no proof in 60 s)
+    exact = not unreduced and method in METHODS and METHODS[method].exact
+    target = prepared.problem if unreduced else \
+        (prepared.exact_reduction().problem if exact else red.problem)
     pl = None
     if use_cache:
         path = cache.solve_path(target, method, seed=seed, time_limit=time_limit,
@@ -221,9 +239,15 @@ def place_on_coverage(cov: CoverageResult, *, cover_n: int | None = None, method
             cache.store_placement(path, pl)
     if pl.selected is not None:
         pl = dataclasses.replace(pl, selected=prepared.to_original(pl.selected,
-                                                                   reduced=not unreduced))
+                                                                   reduced=not unreduced,
+                                                                   exact=exact))
     n_fixed = 0 if prepared.fixed is None else int(prepared.fixed.fixed.size)
-    return PlaceOutcome(pl, prepared.cover_n, prepared.n_capped, red.counts(),
+    counts = red.counts()
+    if exact:  # both passes: before of the first, after of the second, summed per kind
+        second = prepared.exact_reduction().counts()
+        counts = {k: (counts[k] if k.endswith("_before") else second[k] if k.endswith("_after")
+                      else counts[k] + second[k]) for k in counts}
+    return PlaceOutcome(pl, prepared.cover_n, prepared.n_capped, counts,
                         target.n_rows, target.n_cols, n_fixed)
 
 
