@@ -38,8 +38,8 @@ import numpy as np
 from .. import _lazy
 from ..errors import InputError
 from ..problem import CoverageProblem
-from .highs import new_highs
-from .result import Status, seed_to_int
+from .highs import new_highs, set_mip_limits
+from .result import Status
 
 highspy = _lazy.module("highspy")  # imported on first use, as in lpopt.solvers.highs
 
@@ -261,14 +261,9 @@ def _highs_budget(problem, w, budget, active, g_sel, g_val, total, reachable, *,
     lp.a_matrix_.value_ = value
     lp.integrality_ = [highspy.HighsVarType.kInteger] * (n_a + n_y)
     h = new_highs()
-    if time_limit is not None:
-        h.setOptionValue("time_limit", float(time_limit))
-    s = seed_to_int(seed)
-    if s is not None:
-        h.setOptionValue("random_seed", s)
-    h.setOptionValue("mip_rel_gap", float(mip_rel_gap))
     integral = bool(np.all(w[rows] == np.round(w[rows])))
-    h.setOptionValue("mip_abs_gap", 1.0 - 1e-6 if integral else 1e-9)
+    set_mip_limits(h, time_limit=time_limit, seed=seed, mip_rel_gap=mip_rel_gap,
+                   integral=integral)
     h.passModel(lp)
     sol = highspy.HighsSolution()
     x = np.zeros(n_a + n_y)

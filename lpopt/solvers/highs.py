@@ -60,17 +60,23 @@ def _mip_lp_solver(problem: CoverageProblem, choice: str) -> str:
     return choice
 
 
-def _apply_common_options(h, problem: CoverageProblem, *, time_limit, seed, mip_rel_gap,
-                          lp_algorithm="auto"):
-    h.setOptionValue("mip_lp_solver", _mip_lp_solver(problem, lp_algorithm))
+def set_mip_limits(h, *, time_limit, seed, mip_rel_gap, integral: bool) -> None:
+    """Time limit, seed and gaps of a HiGHS MIP (``integral``: every objective value is an
+    integer, so an absolute gap below 1 is a proof)."""
     if time_limit is not None:
         h.setOptionValue("time_limit", float(time_limit))
     s = seed_to_int(seed)
     if s is not None:
         h.setOptionValue("random_seed", s)
     h.setOptionValue("mip_rel_gap", float(mip_rel_gap))
-    # With integer costs every objective is an integer: a gap below 1 is a proof.
-    h.setOptionValue("mip_abs_gap", 1.0 - 1e-6 if integral_costs(problem) else 1e-9)
+    h.setOptionValue("mip_abs_gap", 1.0 - 1e-6 if integral else 1e-9)
+
+
+def _apply_common_options(h, problem: CoverageProblem, *, time_limit, seed, mip_rel_gap,
+                          lp_algorithm="auto"):
+    h.setOptionValue("mip_lp_solver", _mip_lp_solver(problem, lp_algorithm))
+    set_mip_limits(h, time_limit=time_limit, seed=seed, mip_rel_gap=mip_rel_gap,
+                   integral=integral_costs(problem))
 
 
 def highs(problem: CoverageProblem, *, time_limit=None, seed=None, options=None) -> Placement:
