@@ -187,10 +187,8 @@ def _envelope(P, n, slot_of, saved, dominator, suspended_at, k, xi2_k, env_slot,
         for j in range(5):
             D[i, j] = P[5 * i + j, w]
         D[i, i] += eps
-    a = 0
-    m = n
     keep = 0
-    for a in range(m):
+    for a in range(n):
         if take[a]:
             i = slot_of[a]
             for e in range(25):

@@ -1357,6 +1357,17 @@ def save_trajectories_csv(path: str | Path, trajs: Sequence[Trajectory]) -> None
                             repr(float(t.omega[k]))])
 
 
+def _open_csv(path, where: str):
+    """``path`` opened for ``csv.reader``; a missing or unreadable file is one InputError
+    naming ``where``."""
+    try:
+        return open(path, newline="", encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{where} does not exist") from None
+    except OSError as exc:
+        raise InputError(f"{where} cannot be read: {exc}") from None
+
+
 def load_trajectories_csv(path: str | Path, *, ts_s: float, plan: FloorPlan | None = None,
                           tol_m: float = 0.01, tol_rad: float = 1e-3,
                           default_weight: float = 1.0) -> tuple[Trajectory, ...]:
@@ -1391,12 +1402,7 @@ def load_trajectories_csv(path: str | Path, *, ts_s: float, plan: FloorPlan | No
     path = Path(path)
     ts_s = _check_pos("ts_s", ts_s)
     where = f"trajectory CSV {str(path)!r}"
-    try:
-        fh = open(path, newline="", encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{where} does not exist") from None
-    except OSError as exc:
-        raise InputError(f"{where} cannot be read: {exc}") from None
+    fh = _open_csv(path, where)
     groups: dict[str, list] = {}
     with fh:
         reader = csv.reader(fh)
@@ -1572,12 +1578,7 @@ def waypoint_trajectories(path: str | Path, *, speed_mps: float, ts_s: float,
     if isinstance(copies, bool) or not isinstance(copies, int) or copies < 1:
         raise InputError(f"copies must be an integer >= 1, got {copies!r}")
     where = f"waypoint CSV {str(path)!r}"
-    try:
-        fh = open(path, newline="", encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{where} does not exist") from None
-    except OSError as exc:
-        raise InputError(f"{where} cannot be read: {exc}") from None
+    fh = _open_csv(path, where)
     groups: dict[str, list] = {}
     lines: dict[str, list] = {}
     weights: dict[str, float] = {}
