@@ -15,9 +15,10 @@ it submitted before the exception leaves: the scheduler forgets the tasks, and a
 
 ``distributed`` is imported only when a scheduler is used (it costs about 0.5 s).
 
-The initializer of lpopt's own process-pool workers (:func:`worker_init`) is here too: a
-module that imports nothing heavy, so that a spawned worker is tied to its parent before it
-imports the clause stack.
+lpopt's own process pool is here too (:func:`process_pool`, :func:`run_pool`): spawned
+workers, each tied to its parent by :func:`worker_init` before it imports anything heavy
+(this module imports nothing heavy), a bounded number of tasks in flight, and every worker
+stopped when the run fails or is interrupted.
 """
 
 from __future__ import annotations
@@ -26,17 +27,19 @@ import contextlib
 import ctypes
 import ctypes.util
 import logging
+import multiprocessing as mp
 import os
 import signal
 import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
 from .errors import InputError
 
 __all__ = ["SCHEDULER_ENV", "LOCAL", "resolve_scheduler", "dask_client", "run_tasks",
-           "worker_init"]
+           "worker_init", "process_pool", "run_pool", "stop_pool"]
 
 log = logging.getLogger(__name__)
 
@@ -161,6 +164,74 @@ def run_tasks(client, fn: Callable, args: Iterable[tuple], on_result: Callable, 
             log.info("cancelling %d Dask task(s)", len(futures))
             with contextlib.suppress(Exception):
                 client.cancel(futures, force=True)
+        raise
+
+
+def stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool now: cancel what is queued and terminate the running workers."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        with contextlib.suppress(Exception):
+            proc.terminate()
+    for proc in procs:
+        with contextlib.suppress(Exception):
+            proc.join(timeout=5)
+            if proc.is_alive():
+                proc.kill()
+
+
+@contextlib.contextmanager
+def process_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
+    """lpopt's own pool of ``workers`` spawned processes (:func:`worker_init` ties each to
+    this process), shut down when the block ends, and stopped at once (queued tasks
+    cancelled, workers terminated) when it ends by an exception.
+
+    Spawned, not forked: a worker starts from a fresh interpreter instead of a copy of the
+    parent, so the memory of all processes together does not count the parent's arrays once
+    per worker.
+    """
+    pool = ProcessPoolExecutor(max_workers=int(workers), mp_context=mp.get_context("spawn"),
+                               initializer=worker_init, initargs=(os.getpid(),))
+    try:
+        yield pool
+    except BaseException:
+        stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
+def run_pool(pool: ProcessPoolExecutor, fn: Callable, args: Iterable[tuple],
+             on_result: Callable, *, window: int) -> None:
+    """Run ``fn(*a)`` for every ``a`` of ``args`` on ``pool``, at most ``window`` in flight.
+
+    ``on_result(i, result)`` is called in the calling thread as each task finishes (``i``
+    is the task's index in ``args``). ``fn`` must pickle by reference (a module-level
+    function or a ``functools.partial`` of one). On any exception the pool is stopped
+    (:func:`stop_pool`) before the exception propagates.
+    """
+    it = iter(enumerate(args))
+    pending: dict = {}  # future -> task index
+
+    def submit_one() -> bool:
+        try:
+            i, a = next(it)
+        except StopIteration:
+            return False
+        pending[pool.submit(fn, *a)] = i
+        return True
+
+    try:
+        while len(pending) < max(1, window) and submit_one():
+            pass
+        while pending:
+            done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+            for fut in done:
+                i = pending.pop(fut)
+                on_result(i, fut.result())
+                submit_one()
+    except BaseException:
+        stop_pool(pool)
         raise
 
 

@@ -27,13 +27,12 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import logging
-import multiprocessing as mp
 import os
 import signal
 import threading
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,7 +41,7 @@ import scipy.sparse as sp
 from . import _kernels
 from ._io import progress
 from .checks import check_memory, release_free_memory
-from .cluster import dask_client, resolve_scheduler, run_tasks, worker_init
+from .cluster import dask_client, process_pool, resolve_scheduler, run_pool, run_tasks
 from .config import CameraConfig, NoiseConfig, PlacementConfig, RgbdConfig, RobotConfig
 from .errors import InfeasibleBoundError, InputError
 from .geometry.trajectories import Trajectory
@@ -538,20 +537,6 @@ def _sigterm_as_exit():
         signal.signal(signal.SIGTERM, previous)
 
 
-def _stop_pool(pool: ProcessPoolExecutor) -> None:
-    """Stop a pool now: cancel what is queued and terminate the running workers."""
-    procs = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for proc in procs:
-        with contextlib.suppress(Exception):
-            proc.terminate()
-    for proc in procs:
-        with contextlib.suppress(Exception):
-            proc.join(timeout=5)
-            if proc.is_alive():
-                proc.kill()
-
-
 def compile_in_parent(job: ClauseJob, tasks: list) -> None:
     """Compile (or load from numba's cache) every kernel a worker runs, once, before the
     workers start: they then load it from the on-disk cache instead of each compiling it
@@ -570,40 +555,13 @@ def _run_chunk(job: ClauseJob, first: int, trajectories) -> ChunkClauses:
 
 
 def _run_pool(job: ClauseJob, tasks: list, workers: int, on_result) -> None:
-    """Run the chunk tasks on ``workers`` spawned processes, 2 per worker in flight.
-
-    Spawned, not forked: a worker starts from a fresh interpreter instead of a copy of the
-    parent (its environment, trajectories and merged clauses), so the memory of all
-    processes together does not count the parent's arrays once per worker. Its initializer
-    (:func:`lpopt.cluster.worker_init`) lives in a module that imports nothing heavy, so it
-    ties the worker to its parent before the worker imports the clause stack.
-    """
+    """Run the chunk tasks on ``workers`` spawned processes (:func:`lpopt.cluster.process_pool`),
+    2 per worker in flight. The kernels are compiled in the parent first
+    (:func:`compile_in_parent`)."""
     compile_in_parent(job, tasks)
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                               initializer=worker_init, initargs=(os.getpid(),))
-    it = iter(tasks)
-    pending: set = set()
-
-    def submit_one() -> bool:
-        task = next(it, None)
-        if task is None:
-            return False
-        pending.add(pool.submit(_run_chunk, job, *task))
-        return True
-
-    try:
-        while len(pending) < 2 * workers and submit_one():
-            pass
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                pending.discard(fut)
-                on_result(fut.result())
-                submit_one()
-    except BaseException:
-        _stop_pool(pool)
-        raise
-    pool.shutdown(wait=True)
+    with process_pool(workers) as pool:
+        run_pool(pool, functools.partial(_run_chunk, job), tasks,
+                 lambda _i, result: on_result(result), window=2 * workers)
 
 
 def _run_dask(job: ClauseJob, tasks: list, scheduler: str, workers: int, on_result) -> None:

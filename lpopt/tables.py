@@ -32,7 +32,7 @@ import pandas as pd
 
 from ._io import atomic_files, progress
 from .cache import solver_version
-from .cluster import dask_client, resolve_scheduler, run_tasks
+from .cluster import dask_client, process_pool, resolve_scheduler, run_pool, run_tasks
 from .coverage import CoverageResult
 from .errors import InputError
 from .placement import (
@@ -97,9 +97,16 @@ _HEURISTICS = {"greedy": "seed-greedy", "greedy_reduced": "greedy",
 #: Random tie orders of the seed's greedy: seeds 0..TIE_SEEDS-1 (columns greedy_ties_*).
 TIE_SEEDS = 20
 _EXACT = "highs"
-#: Method options of the table runs. The Lagrangian method gets a fixed iteration budget,
-#: not a time limit, so every cell is deterministic (without one it runs 50-140 s a cell).
-_OPTIONS = {"lagrangian": {"max_iterations": 3000}}
+#: Method options of the table runs. The Lagrangian method gets a fixed work budget, not a
+#: time limit, so every cell is deterministic: 1000 subgradient iterations and 30 weighting
+#: search steps per unit of work (the earlier budget, 3000 iterations at the default 100
+#: steps, took 1.7-4.6 min per clinic cell; this one takes 13-15 s alone, 19-42 s beside
+#: another cell, and finds the same counts but one, clinic n = 5: 86 against 85).
+_OPTIONS = {"lagrangian": {"max_iterations": 1000, "weighting_ratio": 30.0}}
+#: Default time limit of each exact solve of a table [s]. HiGHS proves Table IV's clinic
+#: cells n = 1..6 in 30-105 s each alone, 34-243 s two at a time on 2 cores (Table III's
+#: cells take under 3 s); clinic n = 7 is not proven in 300 s (bound 117.9 against 120).
+TIME_LIMIT_S = 300.0
 
 COLUMNS = [
     "scenario", "sensors", "cover_n", "paper", "greedy", "greedy_prune", "lp_round", "ilp",
@@ -157,7 +164,7 @@ class TableRun:
     coverages: dict[str, CoverageResult]
     placements: dict = field(repr=False)
     seed: int = 0
-    time_limit_s: float = 60.0
+    time_limit_s: float = TIME_LIMIT_S
     use_cache: bool = True
     cache_dir: object = None
     parts: tuple = ()
@@ -241,7 +248,7 @@ def table_cell(cov: CoverageResult, n: int, *, sensors: str, scenario_name: str,
 
 def run_table(table: str, *, scenario: Scenario | None = None, cover_factors=range(1, 8),
               workers: int = 2, scheduler: str | None = None, use_cache: bool = True,
-              cache_dir=None, time_limit_s: float = 60.0, seed: int = 0,
+              cache_dir=None, time_limit_s: float = TIME_LIMIT_S, seed: int = 0,
               show_progress: bool = True) -> TableRun:
     """Compute one table.
 
@@ -253,12 +260,13 @@ def run_table(table: str, *, scenario: Scenario | None = None, cover_factors=ran
         per scenario.
     cover_factors : iterable of int
     workers : int
-        Processes for clause generation (and the size of a Dask LocalCluster).
+        Processes for clause generation and for the cells (the size of lpopt's pool, or of
+        a Dask LocalCluster); 1 runs the cells in this process.
     scheduler : str, optional
         Run clause generation and the cells (sensors x n, every method of a cell in one
         task) on Dask (:func:`lpopt.cluster.resolve_scheduler`; default
-        ``$LPOPT_DASK_SCHEDULER``, else clause generation on lpopt's pool and the cells in
-        this process). The table does not depend on it, save the timing columns.
+        ``$LPOPT_DASK_SCHEDULER``, else both on lpopt's process pool). The table does not
+        depend on it, save the timing columns (and cells that reach the time limit).
     use_cache, cache_dir
         Coverage and solve caches (:func:`lpopt.placement.coverage_for`,
         :func:`lpopt.cache.solve_path`).
@@ -284,7 +292,11 @@ def run_table(table: str, *, scenario: Scenario | None = None, cover_factors=ran
     with contextlib.ExitStack() as stack:
         client = (stack.enter_context(dask_client(scheduler, workers=workers))
                   if scheduler is not None else None)
+        # without Dask the cells run on lpopt's pool, started once for the whole table
+        pool = (stack.enter_context(process_pool(workers))
+                if client is None and workers > 1 and len(list(cover_factors)) > 1 else None)
         parts = [_run_table(spec, base, list(cover_factors), workers=workers, client=client,
+                            pool=pool,
                             use_cache=use_cache, cache_dir=cache_dir,
                             time_limit_s=time_limit_s, seed=seed,
                             show_progress=show_progress) for base in bases]
@@ -296,7 +308,7 @@ def run_table(table: str, *, scenario: Scenario | None = None, cover_factors=ran
 
 
 def _run_table(spec: TableSpec, base: Scenario, cover_factors: list, *, workers: int, client,
-               use_cache: bool, cache_dir, time_limit_s: float, seed: int,
+               pool, use_cache: bool, cache_dir, time_limit_s: float, seed: int,
                show_progress: bool) -> TableRun:
     paper = _paper_lookup(spec)
     t0 = time.perf_counter()
@@ -329,22 +341,29 @@ def _run_table(spec: TableSpec, base: Scenario, cover_factors: list, *, workers:
             bar.update(1)
 
         try:
-            if client is None:
+            if client is None and (pool is None or _trivial(cov)):
                 for i, n in enumerate(cover_factors):
                     collect(i, table_cell(cov, n, paper=paper.get((sensors, int(n))),
                                           **kwargs))
+            elif client is None:
+                # the largest n first: the slowest cells start first and the pool stays busy
+                order = sorted(cover_factors, reverse=True)
+                run_pool(pool, functools.partial(table_cell, **kwargs),
+                         [(cov, n) for n in order], collect, window=len(order))
             else:
                 cov_f = client.scatter(cov, broadcast=True, hash=False)
                 run_tasks(client, functools.partial(table_cell, **kwargs),
                           [(cov_f, n) for n in cover_factors], collect,
                           window=2 * max(1, sum(client.nthreads().values())), ordered=True)
-                # paper counts are looked up here, not shipped with the task
-                for row in rows:
-                    if row["sensors"] == sensors:
-                        row["paper"] = paper.get((sensors, row["cover_n"]))
                 client.cancel([cov_f], force=True)
+            # paper counts are looked up here, not shipped with the task
+            for row in rows:
+                if row["sensors"] == sensors:
+                    row["paper"] = paper.get((sensors, row["cover_n"]))
         finally:
             bar.close()
+    # one row order however the cells ran: sensors as above, then n
+    rows.sort(key=lambda r: (r["sensors"] != "no_rgbd", r["cover_n"]))
     df = pd.DataFrame(rows, columns=COLUMNS)
     for col in ("paper", "greedy", "greedy_reduced", "greedy_prune", "lp_round", "lagrangian",
                 "ilp", "greedy_ties_min", "greedy_ties_max"):
@@ -352,6 +371,11 @@ def _run_table(spec: TableSpec, base: Scenario, cover_factors: list, *, workers:
     return TableRun(frame=df, spec=spec, base=base, env=env, env_s=env_s, scenarios=scenarios,
                     coverages=coverages, placements=placements, seed=seed,
                     time_limit_s=time_limit_s, use_cache=use_cache, cache_dir=cache_dir)
+
+
+def _trivial(cov: CoverageResult) -> bool:
+    """A coverage without clauses: every cell is 0 markers, not worth a task."""
+    return cov.n_clauses == 0
 
 
 def _latex(df: pd.DataFrame, spec: TableSpec) -> str:

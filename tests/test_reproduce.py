@@ -216,12 +216,16 @@ def test_cache_key_follows_parameters_and_map_content(tmp_path):
     assert coverage_path(load_scenario(toml), tmp_path) != before
 
 
-def test_table_on_a_dask_local_cluster_is_the_same_table(small_table, tmp_path):
-    pytest.importorskip("distributed")
+@pytest.mark.parametrize("engine", ["dask", "pool"])
+def test_table_on_parallel_workers_is_the_same_table(small_table, tmp_path, engine):
+    """The cells on a Dask LocalCluster or on lpopt's process pool (2 workers, largest n
+    first) give the table of the in-process run, row order included."""
+    if engine == "dask":
+        pytest.importorskip("distributed")
     df, run, _, _ = small_table
     dask_run = run_table("table3", scenario=run.base, cover_factors=(1, 2, 5), workers=2,
-                         scheduler="local", cache_dir=tmp_path / "cache", time_limit_s=30,
-                         show_progress=False)
+                         scheduler="local" if engine == "dask" else None,
+                         cache_dir=tmp_path / "cache", time_limit_s=30, show_progress=False)
     timing = [c for c in COLUMNS if c.endswith("_s")]
     pd.testing.assert_frame_equal(dask_run.frame.drop(columns=timing),
                                   df.drop(columns=timing))

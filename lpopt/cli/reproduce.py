@@ -7,7 +7,7 @@ import time
 import click
 
 from .._io import set_quiet
-from ..tables import make_figures, run_table, write_table
+from ..tables import TIME_LIMIT_S, make_figures, run_table, write_table
 from . import emit_json, main
 from ._options import scheduler_option, workers_option
 
@@ -18,7 +18,7 @@ from ._options import scheduler_option, workers_option
               type=click.Path(file_okay=False), help="Folder for the CSV, LaTeX and PNG files.")
 @workers_option(2)
 @scheduler_option("Clause generation and the table cells")
-@click.option("--time-limit", "time_limit_s", default=60.0, show_default=True,
+@click.option("--time-limit", "time_limit_s", default=TIME_LIMIT_S, show_default=True,
               type=click.FloatRange(min=0, min_open=True),
               help="Time limit of each exact solve [s].")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of every solver.")
