@@ -139,7 +139,8 @@ def _solved_problem(prepared, method):
     return prepared.reduction.problem
 
 
-def _table_answer(cov, prepared, *, method, seed, time_limit, cache_dir, key_version):
+def _table_answer(cov, prepared, *, method, seed, time_limit, cache_dir, key_version,
+                  options=None):
     """The exact answer of one table cell: (placement in candidate indices, its source).
 
     Under the current solver code (``key_version`` None or equal to
@@ -161,7 +162,7 @@ def _table_answer(cov, prepared, *, method, seed, time_limit, cache_dir, key_ver
         cache.solver_version = lambda: key_version
     try:
         path = cache.solve_path(target, method, seed=seed, time_limit=time_limit,
-                                options=None, cache_dir=cache_dir)
+                                options=options, cache_dir=cache_dir)
     finally:
         cache.solver_version = current
     if not own:
@@ -174,7 +175,7 @@ def _table_answer(cov, prepared, *, method, seed, time_limit, cache_dir, key_ver
     hit = path.exists()
     t0 = time.perf_counter()
     pl = place_on_coverage(cov, method=method, prepared=prepared, seed=seed,
-                           time_limit=time_limit, use_cache=True,
+                           time_limit=time_limit, options=options, use_cache=True,
                            cache_dir=cache_dir).placement
     return pl, "solve cache" if hit else f"solved ({time.perf_counter() - t0:.0f} s)"
 
@@ -182,8 +183,8 @@ def _table_answer(cov, prepared, *, method, seed, time_limit, cache_dir, key_ver
 def verify_table4(args) -> int:
     """Every exact placement behind the committed Table IV through the full EKF.
 
-    The placements are those of ``lpopt reproduce table4``: the same exact method, seed and
-    time limit (read from ``table4.meta.json``), on the same reduced problems, from the solve
+    The placements are those of ``lpopt reproduce table4``: the same exact method, its
+    options, seed and time limit (read from ``table4.meta.json``), on the same reduced problems, from the solve
     cache that run filled (``--cache-dir``; a cell whose HiGHS answer is not cached is solved
     again, and a cell stopped by its time limit need not come out the same; the key holds
     a hash of the solver code, so any change under ``lpopt/solvers`` since the table
@@ -202,6 +203,8 @@ def verify_table4(args) -> int:
     method = meta["methods"]["ilp"]
     seed = int(meta["seed"])
     time_limit = float(meta["time_limit_s_per_exact_solve"])
+    # the exact method's options of the table's run (part of the solve cache key)
+    options = (meta.get("method_options") or {}).get(method)
     # the solver code hash of the table's run (its solve cache keys): recorded by
     # lpopt.tables.write_table, else --solver-version, else today's
     key_version = args.solver_version or meta.get("solver_version")
@@ -224,7 +227,7 @@ def verify_table4(args) -> int:
                 prepared = prepare_cover(cov, n)
                 pl, source = _table_answer(cov, prepared, method=method, seed=seed,
                                            time_limit=time_limit, cache_dir=args.cache_dir,
-                                           key_version=key_version)
+                                           key_version=key_version, options=options)
                 if pl is None:
                     problems.append(f"{name}/{sensors} n = {n}: {source}")
                     rows.append(dict(scenario=name, sensors=sensors, cover_n=n,

@@ -102,10 +102,15 @@ _EXACT = "highs"
 #: search steps per unit of work (the earlier budget, 3000 iterations at the default 100
 #: steps, took 1.7-4.6 min per clinic cell; this one takes 13-15 s alone, 19-42 s beside
 #: another cell, and finds the same counts but one, clinic n = 5: 86 against 85).
-_OPTIONS = {"lagrangian": {"max_iterations": 1000, "weighting_ratio": 30.0}}
+_OPTIONS = {"lagrangian": {"max_iterations": 1000, "weighting_ratio": 30.0},
+            # the exact column: first certify a 1% gap (HiGHS prunes what cannot beat the
+            # incumbent by 1%: clinic n = 7, bound 119 against 120 in 55 s, where the plain
+            # solve is at 117.9 after 535 s), then prove optimality in the time left
+            _EXACT: {"certify_gap": 0.01}}
 #: Default time limit of each exact solve of a table [s]. HiGHS proves Table IV's clinic
-#: cells n = 1..6 in 30-105 s each alone, 34-243 s two at a time on 2 cores (Table III's
-#: cells take under 3 s); clinic n = 7 is not proven in 300 s (bound 117.9 against 120).
+#: cells n = 1..6 in 30-105 s each alone, 29-154 s two at a time on 2 cores (Table III's
+#: cells take under 3 s); clinic n = 7 is certified within 0.83% (119 against 120) by the
+#: 1% stage but not proven in 300 s.
 TIME_LIMIT_S = 300.0
 
 COLUMNS = [
@@ -220,7 +225,8 @@ def table_cell(cov: CoverageResult, n: int, *, sensors: str, scenario_name: str,
     row["greedy_ties_min"] = int(min(ties))
     row["greedy_ties_median"] = float(np.median(ties))
     row["greedy_ties_max"] = int(max(ties))
-    ex = place_on_coverage(cov, method=_EXACT, seed=seed, time_limit=time_limit_s, **cached)
+    ex = place_on_coverage(cov, method=_EXACT, seed=seed, time_limit=time_limit_s,
+                           options=_OPTIONS.get(_EXACT), **cached)
     pl = ex.placement
     row["ilp"] = None if pl.selected is None else len(pl.selected)
     row["ilp_status"] = pl.status.name
@@ -503,10 +509,12 @@ def cover_searches(run: TableRun, *, n_max: int = 10) -> dict[str, CoverFactorSe
     """The smallest safe cover factor for each sensor configuration (seed Fig. 5c).
 
     Miss probability :data:`FIG4_MISS_PROB`, success :data:`FIG4_CONFIDENCE`, the table's
-    exact method, seed, time limit and caches.
+    exact method and its options, seed, time limit and caches (so the cells the table solved
+    are read from the solve cache).
     """
     return {s: search_cover_factor(run.scenarios[s], run.coverages[s],
                                    miss_prob=FIG4_MISS_PROB, confidence=FIG4_CONFIDENCE,
+                                   method=_EXACT, options=_OPTIONS.get(_EXACT),
                                    time_limit=run.time_limit_s, seed=run.seed, env=run.env,
                                    n_max=n_max, use_cache=run.use_cache,
                                    cache_dir=run.cache_dir)

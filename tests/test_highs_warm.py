@@ -118,6 +118,10 @@ def test_lp_round_default_is_simplex():
     ("highs", {"warm_start": "lagrangian", "lagrangian_share": 1.0}, "lagrangian_share"),
     ("highs", {"lagrangian_share": "half"}, "lagrangian_share"),
     ("highs", {"lagrangian_iterations": 0}, "lagrangian_iterations"),
+    ("highs", {"certify_gap": 0.0}, "certify_gap"),
+    ("highs", {"certify_gap": 1.0}, "certify_gap"),
+    ("highs", {"certify_gap": True}, "certify_gap"),
+    ("highs", {"certify_gap": 0.01, "mip_rel_gap": 0.05}, "certify_gap"),
     ("lp-round", {"lp_algorithm": "barrier"}, "lp_algorithm"),
     ("lp-round", {"lp_algorithm": None}, "lp_algorithm"),
 ])
@@ -137,3 +141,68 @@ def test_highs_runs_after_an_unproven_lagrangian_bound():
     assert r.info["highs_bound"] is not None
     assert r.lower_bound == pytest.approx(max(r.info["highs_bound"], r.info["lagrangian_bound"]))
     assert r.status is Status.OPTIMAL and r.objective == pytest.approx(_optimum(case))
+
+
+def _harder_problem(seed: int, n: int, weighted: bool):
+    """60 x 40, sparser than the others: HiGHS needs branching, not only its root."""
+    rng = np.random.default_rng(2000 + seed)
+    dense = (rng.random((60, 40)) < 0.12).astype(int)
+    dense[np.arange(60), rng.integers(0, 40, 60)] = 1
+    costs = rng.integers(1, 30, 40) if weighted else None
+    return CoverageProblem(dense, None, costs, name=f"cert{seed}").with_cover(n)[0]
+
+
+@pytest.mark.parametrize("case", [(s, n, w) for s in range(3) for n in (1, 2)
+                                  for w in (False, True)])
+@pytest.mark.parametrize("warm", [True, "lagrangian"])
+def test_certify_gap_then_proves_the_optimum(case, warm):
+    """certify_gap: the first stage's answer is within the gap of its own bound, its bound is
+    below the optimum, and with no time limit the second stage ends at the optimum (the
+    reference: HiGHS alone, proven)."""
+    p = _harder_problem(*case)
+    ref = solve(p, "highs", seed=0)
+    assert ref.status is Status.OPTIMAL
+    gap = 0.3
+    r = solve(p, "highs", seed=0, options={"certify_gap": gap, "warm_start": warm})
+    _assert_valid(p, r)
+    assert r.status is Status.OPTIMAL
+    assert r.objective == pytest.approx(ref.objective)
+    first = r.info["certified"]
+    assert first["lower_bound"] <= ref.objective + 1e-6
+    assert first["objective"] >= ref.objective - 1e-9
+    assert (first["objective"] - first["lower_bound"]) <= gap * first["objective"] + 1e-6
+    # the second stage ran (not vacuous) in these cases: HiGHS stopped at the gap first
+    if case[0] == 2:
+        assert first["status"] != "OPTIMAL" and "prove_highs_status" in r.info
+
+
+def test_certify_gap_keeps_the_first_stage_when_the_second_is_cut_short(monkeypatch):
+    """A second stage that ends at its limit with nothing better keeps the first stage's
+    placement and the larger bound, as LIMIT_REACHED."""
+    import importlib
+
+    from lpopt.solvers.result import make_placement
+
+    H = importlib.import_module("lpopt.solvers.highs")  # the module, not the function
+
+    p = _harder_problem(2, 1, False)  # its first stage at 30% stops short of a proof
+    real = H._highs_with_retry
+    calls = []
+
+    def fake(problem, *, mip_rel_gap, **kw):
+        calls.append(mip_rel_gap)
+        if len(calls) == 1:  # the certified stage, for real
+            return real(problem, mip_rel_gap=mip_rel_gap, **kw)
+        return make_placement(problem, None, Status.LIMIT_REACHED, lower_bound=0.0,
+                              message="time limit reached before any feasible placement")
+
+    monkeypatch.setattr(H, "_highs_with_retry", fake)
+    r = solve(p, "highs", seed=0, time_limit=60, options={"certify_gap": 0.3})
+    assert calls == [0.3, 0.0]
+    first = r.info["certified"]
+    _assert_valid(p, r)
+    assert r.objective == pytest.approx(first["objective"])
+    assert r.lower_bound == pytest.approx(first["lower_bound"])
+    if r.status is not Status.OPTIMAL:  # unless the first stage's bound proves it anyway
+        assert r.status is Status.LIMIT_REACHED
+        assert "certified stage" in r.message

@@ -44,6 +44,10 @@ HIGHS_OPTIONS = {
     "lagrangian_iterations": "warm_start='lagrangian' without a time limit: its subgradient "
                              "iteration budget, an integer >= 1 (default 2000)",
     "mip_rel_gap": "relative gap at which HiGHS stops (default 0: prove optimality)",
+    "certify_gap": "first solve to this relative gap, in (mip_rel_gap, 1) (HiGHS then prunes "
+                   "every node that cannot beat the incumbent by more than it, so the gap is "
+                   "certified far sooner than optimality), then go on to mip_rel_gap in the "
+                   "time left, from that placement (default: no first stage)",
     "lp_algorithm": "LP solver inside the MIP (HiGHS mip_lp_solver): 'auto' (default: "
                     "'ipm' above 300k nonzeros, where dual simplex may not finish the root "
                     "LP of the big reduced matrices, HiGHS's own choice below), 'simplex', "
@@ -84,7 +88,9 @@ def highs(problem: CoverageProblem, *, time_limit=None, seed=None, options=None)
 
     ``options``: ``write_model`` (export to MPS/LP, by file suffix), ``warm_start``
     (True or ``'greedy'``, the default; ``'lagrangian'``; False), ``lagrangian_share``
-    (default 0.2), ``lagrangian_iterations`` (default 2000), ``mip_rel_gap`` (default 0).
+    (default 0.2), ``lagrangian_iterations`` (default 2000), ``mip_rel_gap`` (default 0),
+    ``certify_gap`` (a first stage to that gap, then on to ``mip_rel_gap`` in the time
+    left: :data:`HIGHS_OPTIONS`).
     ``seed`` sets HiGHS's ``random_seed``. The lower bound is HiGHS's ``mip_dual_bound``
     (rounded up when every cost is an integer); with ``warm_start='lagrangian'`` it is the
     larger of that and the Lagrangian bound (``info["highs_bound"]``,
@@ -118,22 +124,69 @@ def highs(problem: CoverageProblem, *, time_limit=None, seed=None, options=None)
     if lp_algorithm not in ("auto", "simplex", "ipm", "choose"):
         raise InputError(f"options['lp_algorithm']: must be 'auto', 'simplex', 'ipm' or "
                          f"'choose', got {lp_algorithm!r}")
+    certify = opts.get("certify_gap")
+    if certify is not None and (isinstance(certify, bool)
+                                or not isinstance(certify, (int, float, np.number))
+                                or not (mip_rel_gap < float(certify) < 1.0)):
+        raise InputError(f"options['certify_gap']: must be a number in (mip_rel_gap, 1) = "
+                         f"({mip_rel_gap:g}, 1), got {certify!r}")
     t0 = time.perf_counter()
+    first_gap = mip_rel_gap if certify is None else float(certify)
     if warm_start == "lagrangian":
-        return _highs_after_lagrangian(problem, time_limit=time_limit, seed=seed,
-                                       mip_rel_gap=mip_rel_gap, write_model=write_model,
-                                       share=float(share), n_iter=int(n_iter), t0=t0,
-                                       lp_algorithm=lp_algorithm)
-    info: dict = {}
-    warm = None
-    if warm_start == "greedy":
-        picks, n_open = greedy_order(problem)
-        if n_open == 0:
-            warm = picks
-            info["warm_start_objective"] = float(problem.costs[picks].sum())
-    return _highs_with_retry(problem, time_limit=time_limit, seed=seed,
-                             mip_rel_gap=mip_rel_gap, warm=warm, write_model=write_model,
-                             info=info, t0=t0, lp_algorithm=lp_algorithm)
+        res = _highs_after_lagrangian(problem, time_limit=time_limit, seed=seed,
+                                      mip_rel_gap=first_gap, write_model=write_model,
+                                      share=float(share), n_iter=int(n_iter), t0=t0,
+                                      lp_algorithm=lp_algorithm)
+    else:
+        info: dict = {}
+        warm = None
+        if warm_start == "greedy":
+            picks, n_open = greedy_order(problem)
+            if n_open == 0:
+                warm = picks
+                info["warm_start_objective"] = float(problem.costs[picks].sum())
+        res = _highs_with_retry(problem, time_limit=time_limit, seed=seed,
+                                mip_rel_gap=first_gap, warm=warm, write_model=write_model,
+                                info=info, t0=t0, lp_algorithm=lp_algorithm)
+    if certify is None:
+        return res
+    return _prove_after_certify(problem, res, time_limit=time_limit, seed=seed,
+                                mip_rel_gap=mip_rel_gap, t0=t0, lp_algorithm=lp_algorithm)
+
+
+def _prove_after_certify(problem, first: Placement, *, time_limit, seed, mip_rel_gap, t0,
+                         lp_algorithm) -> Placement:
+    """``certify_gap``'s second stage: from the first stage's placement, HiGHS to
+    ``mip_rel_gap`` in the time left. The answer is the cheaper placement with the larger
+    bound; ``info["certified"]`` holds the first stage's objective, bound and time."""
+    info = dict(first.info)
+    info["certified"] = {"objective": first.objective, "lower_bound": first.lower_bound,
+                         "status": first.status.value,
+                         "time_s": round(time.perf_counter() - t0, 3)}
+    if first.status is Status.OPTIMAL or first.selected is None:
+        return dataclasses.replace(first, info=info)
+    left = None if time_limit is None else float(time_limit) - (time.perf_counter() - t0)
+    if left is not None and left <= 0.0:
+        status = Status.LIMIT_REACHED
+        return dataclasses.replace(first, status=status, info=info,
+                                   message="time limit reached after the certified stage")
+    second = _highs_with_retry(problem, time_limit=left, seed=seed, mip_rel_gap=mip_rel_gap,
+                               warm=first.selected, write_model=None, info={},
+                               t0=time.perf_counter(), lp_algorithm=lp_algorithm)
+    info.update({f"prove_{k}": v for k, v in second.info.items()})
+    bounds = [b for b in (first.lower_bound, second.lower_bound) if b is not None]
+    lower = max(bounds) if bounds else None
+    selected, status, message = second.selected, second.status, second.message
+    if selected is None or first.objective < second.objective - 1e-9:
+        selected, message = first.selected, "kept the certified stage's placement"
+        status = Status.LIMIT_REACHED if second.status in (Status.LIMIT_REACHED,
+                                                            Status.OPTIMAL) \
+            else Status.FEASIBLE
+    objective = float(problem.costs[np.asarray(selected, dtype=np.int64)].sum())
+    if lower is not None and proven_by_bound(problem, objective, lower):
+        status = Status.OPTIMAL
+    return make_placement(problem, selected, status, lower_bound=lower, message=message,
+                          info=info)
 
 
 #: Subgradient iterations of the Lagrangian warm start when there is no time limit.
