@@ -207,8 +207,8 @@ def run_pool(pool: ProcessPoolExecutor, fn: Callable, args: Iterable[tuple],
 
     ``on_result(i, result)`` is called in the calling thread as each task finishes (``i``
     is the task's index in ``args``). ``fn`` must pickle by reference (a module-level
-    function or a ``functools.partial`` of one). On any exception the pool is stopped
-    (:func:`stop_pool`) before the exception propagates.
+    function or a ``functools.partial`` of one). An exception leaves through the
+    :func:`process_pool` block, which stops the pool.
     """
     it = iter(enumerate(args))
     pending: dict = {}  # future -> task index
@@ -221,18 +221,14 @@ def run_pool(pool: ProcessPoolExecutor, fn: Callable, args: Iterable[tuple],
         pending[pool.submit(fn, *a)] = i
         return True
 
-    try:
-        while len(pending) < max(1, window) and submit_one():
-            pass
-        while pending:
-            done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
-            for fut in done:
-                i = pending.pop(fut)
-                on_result(i, fut.result())
-                submit_one()
-    except BaseException:
-        stop_pool(pool)
-        raise
+    while len(pending) < max(1, window) and submit_one():
+        pass
+    while pending:
+        done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+        for fut in done:
+            i = pending.pop(fut)
+            on_result(i, fut.result())
+            submit_one()
 
 
 #: Linux prctl option: the signal a process gets when its parent dies (<linux/prctl.h>).

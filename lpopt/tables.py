@@ -295,13 +295,14 @@ def run_table(table: str, *, scenario: Scenario | None = None, cover_factors=ran
     else:
         bases = list(scenario)
     scheduler = resolve_scheduler(scheduler)
+    cover_factors = list(cover_factors)
     with contextlib.ExitStack() as stack:
         client = (stack.enter_context(dask_client(scheduler, workers=workers))
                   if scheduler is not None else None)
         # without Dask the cells run on lpopt's pool, started once for the whole table
         pool = (stack.enter_context(process_pool(workers))
-                if client is None and workers > 1 and len(list(cover_factors)) > 1 else None)
-        parts = [_run_table(spec, base, list(cover_factors), workers=workers, client=client,
+                if client is None and workers > 1 and len(cover_factors) > 1 else None)
+        parts = [_run_table(spec, base, cover_factors, workers=workers, client=client,
                             pool=pool,
                             use_cache=use_cache, cache_dir=cache_dir,
                             time_limit_s=time_limit_s, seed=seed,
@@ -347,10 +348,10 @@ def _run_table(spec: TableSpec, base: Scenario, cover_factors: list, *, workers:
             bar.update(1)
 
         try:
-            if client is None and (pool is None or _trivial(cov)):
+            # a coverage without clauses (every cell 0 markers) is not worth tasks
+            if client is None and (pool is None or cov.n_clauses == 0):
                 for i, n in enumerate(cover_factors):
-                    collect(i, table_cell(cov, n, paper=paper.get((sensors, int(n))),
-                                          **kwargs))
+                    collect(i, table_cell(cov, n, **kwargs))
             elif client is None:
                 # the largest n first: the slowest cells start first and the pool stays busy
                 order = sorted(cover_factors, reverse=True)
@@ -377,11 +378,6 @@ def _run_table(spec: TableSpec, base: Scenario, cover_factors: list, *, workers:
     return TableRun(frame=df, spec=spec, base=base, env=env, env_s=env_s, scenarios=scenarios,
                     coverages=coverages, placements=placements, seed=seed,
                     time_limit_s=time_limit_s, use_cache=use_cache, cache_dir=cache_dir)
-
-
-def _trivial(cov: CoverageResult) -> bool:
-    """A coverage without clauses: every cell is 0 markers, not worth a task."""
-    return cov.n_clauses == 0
 
 
 def _latex(df: pd.DataFrame, spec: TableSpec) -> str:

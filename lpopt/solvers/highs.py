@@ -175,18 +175,10 @@ def _prove_after_certify(problem, first: Placement, *, time_limit, seed, mip_rel
                                t0=time.perf_counter(), lp_algorithm=lp_algorithm)
     info.update({f"prove_{k}": v for k, v in second.info.items()})
     bounds = [b for b in (first.lower_bound, second.lower_bound) if b is not None]
-    lower = max(bounds) if bounds else None
-    selected, status, message = second.selected, second.status, second.message
-    if selected is None or first.objective < second.objective - 1e-9:
-        selected, message = first.selected, "kept the certified stage's placement"
-        status = Status.LIMIT_REACHED if second.status in (Status.LIMIT_REACHED,
-                                                            Status.OPTIMAL) \
-            else Status.FEASIBLE
-    objective = float(problem.costs[np.asarray(selected, dtype=np.int64)].sum())
-    if lower is not None and proven_by_bound(problem, objective, lower):
-        status = Status.OPTIMAL
-    return make_placement(problem, selected, status, lower_bound=lower, message=message,
-                          info=info)
+    return _cheaper_of(problem, first, second, lower=max(bounds) if bounds else None,
+                       info=info, kept="kept the certified stage's placement",
+                       proven="the larger of the two stages' bounds proves the placement "
+                              "optimal")
 
 
 #: Subgradient iterations of the Lagrangian warm start when there is no time limit.
@@ -248,20 +240,32 @@ def _highs_after_lagrangian(problem, *, time_limit, seed, mip_rel_gap, write_mod
         return dataclasses.replace(res, info=out_info)
     # The cheaper of HiGHS's placement and the Lagrangian one (HiGHS keeps the start, but
     # a limit or a dropped point must never lose it).
-    selected, status, message = res.selected, res.status, res.message
-    if lag.selected is not None and (selected is None or lag.objective < res.objective - 1e-9):
-        selected = lag.selected
+    return _cheaper_of(problem, lag, res, lower=lower, info=out_info,
+                       kept="kept the Lagrangian placement",
+                       proven="the larger of the Lagrangian and HiGHS bounds proves the "
+                              "placement optimal")
+
+
+def _cheaper_of(problem, first: Placement, second: Placement, *, lower, info, kept: str,
+                proven: str) -> Placement:
+    """The cheaper placement of two solves of ``problem`` (``second`` started from
+    ``first``), with the bound ``lower``: ``second``'s answer unless ``first`` is cheaper or
+    ``second`` has none (then ``first``'s, FEASIBLE or ``second``'s LIMIT_REACHED, message
+    ``kept`` added); OPTIMAL whenever ``lower`` proves it (message ``proven``)."""
+    selected, status, message = second.selected, second.status, second.message
+    if first.selected is not None and (selected is None
+                                       or first.objective < second.objective - 1e-9):
+        selected = first.selected
         if status in (Status.OPTIMAL, Status.FEASIBLE, Status.ERROR, Status.INFEASIBLE):
             status = Status.FEASIBLE
-        message = (message + "; " if message else "") + "kept the Lagrangian placement"
-    objective = float(problem.costs[np.asarray(selected, dtype=np.int64)].sum())
-    if lower is not None and proven_by_bound(problem, objective, lower):
+        message = (message + "; " if message else "") + kept
+    if selected is not None and lower is not None and proven_by_bound(
+            problem, float(problem.costs[np.asarray(selected, dtype=np.int64)].sum()), lower):
         if status is not Status.OPTIMAL:
-            message = "the larger of the Lagrangian and HiGHS bounds proves the placement " \
-                      "optimal"
+            message = proven
         status = Status.OPTIMAL
     return make_placement(problem, selected, status, lower_bound=lower, message=message,
-                          info=out_info)
+                          info=info)
 
 
 def _highs_with_retry(problem, *, time_limit, seed, mip_rel_gap, warm, write_model, info,
