@@ -128,17 +128,6 @@ def _comparable(d):
     return d
 
 
-def _solved_problem(prepared, method):
-    """The problem ``place_on_coverage`` hands ``method``: the column-reduced one for the
-    exact methods, the row-reduced one otherwise (the table's ``n_rows_reduced`` is its)."""
-    from lpopt.solvers import METHODS
-
-    entry = METHODS[method]
-    if entry.exact and not entry.unreduced:
-        return prepared.exact_reduction().problem
-    return prepared.reduction.problem
-
-
 def _table_answer(cov, prepared, *, method, seed, time_limit, cache_dir, key_version,
                   options=None):
     """The exact answer of one table cell: (placement in candidate indices, its source).
@@ -154,8 +143,7 @@ def _table_answer(cov, prepared, *, method, seed, time_limit, cache_dir, key_ver
 
     from lpopt import cache
 
-    target = _solved_problem(prepared, method)
-    exact = target is not prepared.reduction.problem
+    target = prepared.problem_for(method)
     own = key_version in (None, cache.solver_version())
     current = cache.solver_version
     if not own:
@@ -169,8 +157,7 @@ def _table_answer(cov, prepared, *, method, seed, time_limit, cache_dir, key_ver
         pl = cache.load_placement(path, target) if path.exists() else None
         if pl is None or pl.selected is None:
             return None, f"not in the solve cache under solver version {key_version}"
-        return dataclasses.replace(pl, selected=prepared.to_original(pl.selected,
-                                                                     exact=exact)), \
+        return dataclasses.replace(pl, selected=prepared.candidates_of(method, pl.selected)), \
             "solve cache"
     hit = path.exists()
     t0 = time.perf_counter()
@@ -242,7 +229,7 @@ def verify_table4(args) -> int:
                 full = verified[sel]
                 # the problem's sizes (same clauses?) and the answer's count and status
                 mine = {"n_candidates": cov.n_candidates, "n_clauses": cov.n_clauses,
-                        "n_rows_reduced": _solved_problem(prepared, method).n_rows,
+                        "n_rows_reduced": prepared.problem_for(method).n_rows,
                         "ilp": len(sel), "ilp_status": pl.status.name}
                 try:
                     want = expected.loc[(name, sensors, n)]

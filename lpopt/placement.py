@@ -129,9 +129,11 @@ class PlaceOutcome:
 class PreparedCover:
     """The problem of one cover factor, shared by every method solved on it.
 
-    ``reduction`` holds the reduced problem most methods solve; ``problem`` the merged but
-    unreduced one, rows weighted by their clause multiplicity, for the methods registered
-    ``unreduced`` (the seed's greedy).
+    ``reduction`` holds the row-reduced problem (the greedy columns solve it; the column
+    pass on top of it, :meth:`column_reduction`, is what the exact methods, lp-round and the
+    Lagrangian method solve); ``problem`` the merged but unreduced one, rows weighted by
+    their clause multiplicity, for the methods registered with ``reduction="none"`` (the
+    seed's greedy). :meth:`problem_for` says which one a method gets.
     """
 
     reduction: Reduction
@@ -139,27 +141,51 @@ class PreparedCover:
     n_capped: int
     problem: CoverageProblem | None = None
     fixed: FixedColumns | None = None
-    _exact: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
+    _columns: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
-    def exact_reduction(self) -> Reduction:
+    def column_reduction(self) -> Reduction:
         """The column pass on top of :attr:`reduction` (multicover column dominance, rows
         re-dominated, to a fixpoint; :func:`lpopt.reduce.reduce_problem` with
-        ``columns=True``), made once: exact, so the exact methods solve it (the heuristics
-        keep :attr:`reduction`, whose matrix is the one the tables' greedy columns mean)."""
-        if "reduction" not in self._exact:
-            self._exact["reduction"] = reduce_problem(self.reduction.problem, columns=True)
-        return self._exact["reduction"]
+        ``columns=True``), made once. It keeps the optimum, so the methods registered with
+        ``reduction="columns"`` (the exact ones, lp-round, the Lagrangian method) solve it;
+        the greedy columns keep :attr:`reduction`, whose matrix is the one the tables'
+        greedy columns mean."""
+        if "reduction" not in self._columns:
+            self._columns["reduction"] = reduce_problem(self.reduction.problem, columns=True)
+        return self._columns["reduction"]
+
+    def problem_for(self, method: str) -> CoverageProblem:
+        """The problem :func:`place_on_coverage` hands ``method`` (its registered
+        ``reduction``: none, rows, or rows and columns)."""
+        kind = _reduction_of(method)
+        if kind == "none":
+            if self.problem is None:
+                raise InputError(f"method {method!r} needs the unreduced problem: prepare "
+                                 f"it with prepare_cover")
+            return self.problem
+        return self.column_reduction().problem if kind == "columns" else \
+            self.reduction.problem
+
+    def candidates_of(self, method: str, selected) -> np.ndarray:
+        """Candidate indices of a placement of :meth:`problem_for` ``(method)``."""
+        kind = _reduction_of(method)
+        return self.to_original(selected, reduced=kind != "none", columns=kind == "columns")
 
     def to_original(self, selected, *, reduced: bool = True,
-                    exact: bool = False) -> np.ndarray:
-        """Candidate indices of a placement of the reduced problem (``exact``: of
-        :meth:`exact_reduction`'s problem; ``reduced=False``: of ``problem``), installed
+                    columns: bool = False) -> np.ndarray:
+        """Candidate indices of a placement of the reduced problem (``columns``: of
+        :meth:`column_reduction`'s problem; ``reduced=False``: of ``problem``), installed
         markers included."""
-        if exact:
-            selected = self.exact_reduction().to_original(selected)
+        if columns:
+            selected = self.column_reduction().to_original(selected)
         sel = self.reduction.to_original(selected) if reduced \
             else np.sort(np.asarray(selected, dtype=np.int64))
         return sel if self.fixed is None else self.fixed.to_original(sel)
+
+
+def _reduction_of(method: str) -> str:
+    # an unknown name reaches lpopt.solvers.solve, which names the methods there are
+    return METHODS[method].reduction if method in METHODS else "rows"
 
 
 def raw_problem(cov: CoverageResult) -> CoverageProblem:
@@ -219,15 +245,7 @@ def place_on_coverage(cov: CoverageResult, *, cover_n: int | None = None, method
         raise InputError(f"cover_n = {cover_n} but the prepared problem is for cover factor "
                          f"{prepared.cover_n}")
     red = prepared.reduction
-    unreduced = method in METHODS and METHODS[method].unreduced
-    if unreduced and prepared.problem is None:
-        raise InputError(f"method {method!r} needs the unreduced problem: prepare it with "
-                         f"prepare_cover")
-    # exact methods solve the column-reduced problem: same optimum, far smaller at scale
-    # (the 30k-candidate office: 72 markers proven in 0.6 s, against no proof in 60 s)
-    exact = not unreduced and method in METHODS and METHODS[method].exact
-    target = prepared.problem if unreduced else \
-        (prepared.exact_reduction().problem if exact else red.problem)
+    target = prepared.problem_for(method)
     pl = None
     if use_cache:
         path = cache.solve_path(target, method, seed=seed, time_limit=time_limit,
@@ -238,13 +256,11 @@ def place_on_coverage(cov: CoverageResult, *, cover_n: int | None = None, method
         if use_cache:
             cache.store_placement(path, pl)
     if pl.selected is not None:
-        pl = dataclasses.replace(pl, selected=prepared.to_original(pl.selected,
-                                                                   reduced=not unreduced,
-                                                                   exact=exact))
+        pl = dataclasses.replace(pl, selected=prepared.candidates_of(method, pl.selected))
     n_fixed = 0 if prepared.fixed is None else int(prepared.fixed.fixed.size)
     counts = red.counts()
-    if exact:  # both passes: before of the first, after of the second, summed per kind
-        second = prepared.exact_reduction().counts()
+    if _reduction_of(method) == "columns":  # both passes: before of the first, after of the second, summed
+        second = prepared.column_reduction().counts()
         counts = {k: (counts[k] if k.endswith("_before") else second[k] if k.endswith("_after")
                       else counts[k] + second[k]) for k in counts}
     return PlaceOutcome(pl, prepared.cover_n, prepared.n_capped, counts,

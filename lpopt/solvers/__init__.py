@@ -41,29 +41,39 @@ logger = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class Method:
-    """A registered solver: the callable, a one-line description, whether it is exact."""
+    """A registered solver: the callable, a one-line description, whether it is exact, and the
+    reduced problem it runs on."""
 
     func: Callable[..., Placement]
     description: str
     exact: bool
     options: MappingProxyType
-    #: Run on the merged clause matrix as it is: :func:`lpopt.placement.place_on_coverage`
-    #: skips the exact reductions, whose row drops would change the method's answer.
-    unreduced: bool = False
+    #: The problem :func:`lpopt.placement.place_on_coverage` hands the method: ``"none"``,
+    #: the merged clause matrix as it is (the exact reductions' row drops would change the
+    #: method's answer: the seed's greedy); ``"rows"``, after the row reductions (the
+    #: matrix the tables' greedy columns mean); ``"columns"``, after the column pass too
+    #: (same optimum, far smaller at scale: the exact methods, and the heuristics that
+    #: only need the optimum to be the same).
+    reduction: str = "columns"
+
+    @property
+    def unreduced(self) -> bool:
+        return self.reduction == "none"
 
     def __call__(self, problem, **kwargs) -> Placement:
         return self.func(problem, **kwargs)
 
 
-def _m(func, description, exact, options=None, unreduced=False):
-    return Method(func, description, exact, MappingProxyType(dict(options or {})), unreduced)
+def _m(func, description, exact, options=None, reduction="columns"):
+    return Method(func, description, exact, MappingProxyType(dict(options or {})), reduction)
 
 
 #: Registry of solver methods by name (read-only).
 METHODS: MappingProxyType = MappingProxyType({
     "greedy": _m(greedy, "greedy multicover on the reduced problem (most unsatisfied rows "
-                 "per cost)", False),
-    "greedy-prune": _m(greedy_prune, "greedy, then reverse delete of redundant picks", False),
+                 "per cost)", False, reduction="rows"),
+    "greedy-prune": _m(greedy_prune, "greedy, then reverse delete of redundant picks", False,
+                       reduction="rows"),
     "ilp": _m(ilp, "exact ILP modelled in cvxpy, solved by HiGHS", True, ILP_OPTIONS),
     "highs": _m(highs, "exact ILP built directly in highspy, warm-started from greedy or from "
                 "the Lagrangian method (its bound reported beside HiGHS's); the MIP's LP by "
@@ -76,7 +86,7 @@ METHODS: MappingProxyType = MappingProxyType({
                      LAGRANGIAN_OPTIONS),
     "seed-greedy": _m(seed_greedy, "the seed's Sec. III-B greedy: on the raw clause matrix, "
                       "identical clauses counted each time (row multiplicities), unreduced",
-                      False, SEED_GREEDY_OPTIONS, unreduced=True),
+                      False, SEED_GREEDY_OPTIONS, reduction="none"),
 })
 
 
