@@ -23,7 +23,10 @@ from lpopt.scenario import load_scenario, with_sensors  # noqa: E402
 
 pytestmark = _proc.needs_proc
 
-SCENARIO = _proc.corridor_toml("corridor30", rgbd=True)
+# 200 paths: the run is interrupted as soon as one of its tasks executes, and with 30 (a few
+# seconds of work) a loaded machine could let the run finish between that check and the
+# signal (seen once: SIGINT arrived after the last task, exit 0)
+SCENARIO = _proc.corridor_toml("corridor200", count=200, rgbd=True)
 
 
 @pytest.fixture(scope="module")
@@ -73,7 +76,7 @@ def test_keyboard_interrupt_cancels_every_task(cluster, monkeypatch):
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_interrupted_cli_run_leaves_no_output_and_no_task(tmp_path, cluster, sig):
     cl, client = cluster
-    scenario = tmp_path / "corridor30.toml"
+    scenario = tmp_path / "corridor200.toml"
     scenario.write_text(SCENARIO)
     out_dir = tmp_path / "out"
     out_dir.mkdir()
@@ -103,7 +106,7 @@ def test_interrupted_cli_run_leaves_no_output_and_no_task(tmp_path, cluster, sig
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
 def test_local_cluster_workers_end_with_the_run(tmp_path, sig, request):
-    scenario = tmp_path / "corridor30.toml"
+    scenario = tmp_path / "corridor200.toml"
     scenario.write_text(SCENARIO)
     out_dir = tmp_path / "out"
     out_dir.mkdir()
