@@ -76,8 +76,8 @@ def resolve_scheduler(scheduler: str | None) -> str | None:
 def dask_client(scheduler: str, *, workers: int = 1) -> Iterator:
     """A ``distributed.Client`` on ``scheduler`` (see :func:`resolve_scheduler`).
 
-    ``local`` starts a ``LocalCluster`` of ``workers`` processes with one thread each (its
-    dashboard on a random free port) and closes it, workers included, when the block ends however it ends. An
+    ``local`` starts a ``LocalCluster`` of ``workers`` processes with one thread each (no
+    dashboard) and closes it, workers included, when the block ends however it ends. An
     address or scheduler file connects to a running cluster and only closes the client.
     """
     distributed = _distributed()
@@ -86,10 +86,7 @@ def dask_client(scheduler: str, *, workers: int = 1) -> Iterator:
         if scheduler == LOCAL:
             cluster = distributed.LocalCluster(
                 n_workers=int(workers), threads_per_worker=1, processes=True,
-                # None does not stop the scheduler's HTTP server binding 8787, so a second
-                # cluster on the machine warns "port in use" (dask/distributed#8136); a
-                # random free port, as distributed's own tests use, never clashes
-                dashboard_address=":0",
+                dashboard_address=None,
                 # a task's error reaches the client as its exception; what the scheduler
                 # and workers log besides (comms cut by an interrupt, heartbeats to a
                 # scheduler that is going) would print tracebacks that are not results
