@@ -259,7 +259,8 @@ def place_on_coverage(cov: CoverageResult, *, cover_n: int | None = None, method
         pl = dataclasses.replace(pl, selected=prepared.candidates_of(method, pl.selected))
     n_fixed = 0 if prepared.fixed is None else int(prepared.fixed.fixed.size)
     counts = red.counts()
-    if _reduction_of(method) == "columns":  # both passes: before of the first, after of the second, summed
+    # with the column pass: before of the first pass, after of the second, summed per kind
+    if _reduction_of(method) == "columns":
         second = prepared.column_reduction().counts()
         counts = {k: (counts[k] if k.endswith("_before") else second[k] if k.endswith("_after")
                       else counts[k] + second[k]) for k in counts}

@@ -56,10 +56,6 @@ class Method:
     #: only need the optimum to be the same).
     reduction: str = "columns"
 
-    @property
-    def unreduced(self) -> bool:
-        return self.reduction == "none"
-
     def __call__(self, problem, **kwargs) -> Placement:
         return self.func(problem, **kwargs)
 
