@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import math
+import os
+import pickle
+import queue
+import subprocess
+import sys
+import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -52,6 +60,10 @@ HIGHS_OPTIONS = {
                     "'ipm' above 300k nonzeros, where dual simplex may not finish the root "
                     "LP of the big reduced matrices, HiGHS's own choice below), 'simplex', "
                     "'ipm' or 'choose'",
+    "watchdog": "run HiGHS in a child process and stop it when it overruns time_limit "
+                "(HiGHS 1.16 can spend minutes past it in root cut separation on big "
+                "matrices): 'auto' (default: above 300k nonzeros, with a time limit), True "
+                "or False",
 }
 
 #: ``lp_algorithm='auto'`` switches the MIP's LP solver to IPM above this many nonzeros.
@@ -95,7 +107,9 @@ def highs(problem: CoverageProblem, *, time_limit=None, seed=None, options=None)
     (rounded up when every cost is an integer); with ``warm_start='lagrangian'`` it is the
     larger of that and the Lagrangian bound (``info["highs_bound"]``,
     ``info["lagrangian_bound"]``), and HiGHS does not run at all when the Lagrangian bound
-    alone proves the Lagrangian placement. A placement is returned only after it is checked against every row.
+    alone proves the Lagrangian placement. ``watchdog`` runs HiGHS in a child process that
+    is stopped when it overruns the time limit. A placement is returned only after it is
+    checked against every row.
     """
 
     opts = check_options("highs", options, HIGHS_OPTIONS)
@@ -124,6 +138,10 @@ def highs(problem: CoverageProblem, *, time_limit=None, seed=None, options=None)
     if lp_algorithm not in ("auto", "simplex", "ipm", "choose"):
         raise InputError(f"options['lp_algorithm']: must be 'auto', 'simplex', 'ipm' or "
                          f"'choose', got {lp_algorithm!r}")
+    watchdog = opts.get("watchdog", "auto")
+    if not (isinstance(watchdog, (bool, np.bool_)) or watchdog == "auto"):
+        raise InputError(f"options['watchdog']: must be 'auto', True or False, "
+                         f"got {watchdog!r}")
     certify = opts.get("certify_gap")
     if certify is not None and (isinstance(certify, bool)
                                 or not isinstance(certify, (int, float, np.number))
@@ -136,7 +154,7 @@ def highs(problem: CoverageProblem, *, time_limit=None, seed=None, options=None)
         res = _highs_after_lagrangian(problem, time_limit=time_limit, seed=seed,
                                       mip_rel_gap=first_gap, write_model=write_model,
                                       share=float(share), n_iter=int(n_iter), t0=t0,
-                                      lp_algorithm=lp_algorithm)
+                                      lp_algorithm=lp_algorithm, watchdog=watchdog)
     else:
         info: dict = {}
         warm = None
@@ -147,15 +165,17 @@ def highs(problem: CoverageProblem, *, time_limit=None, seed=None, options=None)
                 info["warm_start_objective"] = float(problem.costs[picks].sum())
         res = _highs_with_retry(problem, time_limit=time_limit, seed=seed,
                                 mip_rel_gap=first_gap, warm=warm, write_model=write_model,
-                                info=info, t0=t0, lp_algorithm=lp_algorithm)
+                                info=info, t0=t0, lp_algorithm=lp_algorithm,
+                                watchdog=watchdog)
     if certify is None:
         return res
     return _prove_after_certify(problem, res, time_limit=time_limit, seed=seed,
-                                mip_rel_gap=mip_rel_gap, t0=t0, lp_algorithm=lp_algorithm)
+                                mip_rel_gap=mip_rel_gap, t0=t0, lp_algorithm=lp_algorithm,
+                                watchdog=watchdog)
 
 
 def _prove_after_certify(problem, first: Placement, *, time_limit, seed, mip_rel_gap, t0,
-                         lp_algorithm) -> Placement:
+                         lp_algorithm, watchdog="auto") -> Placement:
     """``certify_gap``'s second stage: from the first stage's placement, HiGHS to
     ``mip_rel_gap`` in the time left. The answer is the cheaper placement with the larger
     bound; ``info["certified"]`` holds the first stage's objective, bound and time."""
@@ -172,7 +192,8 @@ def _prove_after_certify(problem, first: Placement, *, time_limit, seed, mip_rel
                                    message="time limit reached after the certified stage")
     second = _highs_with_retry(problem, time_limit=left, seed=seed, mip_rel_gap=mip_rel_gap,
                                warm=first.selected, write_model=None, info={},
-                               t0=time.perf_counter(), lp_algorithm=lp_algorithm)
+                               t0=time.perf_counter(), lp_algorithm=lp_algorithm,
+                               watchdog=watchdog)
     info.update({f"prove_{k}": v for k, v in second.info.items()})
     bounds = [b for b in (first.lower_bound, second.lower_bound) if b is not None]
     return _cheaper_of(problem, first, second, lower=max(bounds) if bounds else None,
@@ -186,7 +207,7 @@ _LAGRANGIAN_ITERATIONS = 2000
 
 
 def _highs_after_lagrangian(problem, *, time_limit, seed, mip_rel_gap, write_model, share,
-                            n_iter, t0, lp_algorithm="auto") -> Placement:
+                            n_iter, t0, lp_algorithm="auto", watchdog="auto") -> Placement:
     """``warm_start='lagrangian'``: the Lagrangian method, then HiGHS from its placement.
 
     The Lagrangian method runs for ``share * time_limit`` seconds (or ``n_iter``
@@ -230,7 +251,8 @@ def _highs_after_lagrangian(problem, *, time_limit, seed, mip_rel_gap, write_mod
                               info=info)
     res = _highs_with_retry(problem, time_limit=left, seed=seed, mip_rel_gap=mip_rel_gap,
                             warm=lag.selected, write_model=write_model, info=dict(info),
-                            t0=time.perf_counter(), lp_algorithm=lp_algorithm)
+                            t0=time.perf_counter(), lp_algorithm=lp_algorithm,
+                            watchdog=watchdog)
     out_info = dict(res.info)
     out_info["highs_bound"] = res.lower_bound
     bounds = [b for b in (lag_bound, res.lower_bound) if b is not None]
@@ -269,10 +291,10 @@ def _cheaper_of(problem, first: Placement, second: Placement, *, lower, info, ke
 
 
 def _highs_with_retry(problem, *, time_limit, seed, mip_rel_gap, warm, write_model, info,
-                      t0, lp_algorithm="auto") -> Placement:
+                      t0, lp_algorithm="auto", watchdog="auto") -> Placement:
     result, suspect = _run(problem, time_limit=time_limit, seed=seed, mip_rel_gap=mip_rel_gap,
                            warm=warm, write_model=write_model, info=dict(info),
-                           lp_algorithm=lp_algorithm)
+                           lp_algorithm=lp_algorithm, watchdog=watchdog)
     if suspect and warm is not None:
         # HiGHS 1.16 with presolve and a user solution can claim "optimal" for the start
         # point with an inconsistent objective and bound; a cold solve does not.
@@ -282,7 +304,7 @@ def _highs_with_retry(problem, *, time_limit, seed, mip_rel_gap, warm, write_mod
             info["warm_start_retry"] = True
             result, suspect = _run(problem, time_limit=left, seed=seed,
                                    mip_rel_gap=mip_rel_gap, warm=None, write_model=None,
-                                   info=info, lp_algorithm=lp_algorithm)
+                                   info=info, lp_algorithm=lp_algorithm, watchdog=watchdog)
     if suspect:
         return make_placement(problem, result.selected, Status.FEASIBLE,
                               lower_bound=result.lower_bound, info=result.info,
@@ -291,12 +313,27 @@ def _highs_with_retry(problem, *, time_limit, seed, mip_rel_gap, warm, write_mod
 
 
 def _run(problem, *, time_limit, seed, mip_rel_gap, warm, write_model, info,
-         lp_algorithm="auto"):
+         lp_algorithm="auto", watchdog="auto"):
+    settings = dict(time_limit=time_limit, seed=seed, mip_rel_gap=mip_rel_gap, warm=warm,
+                    write_model=write_model, lp_algorithm=lp_algorithm)
+    info["mip_lp_solver"] = _mip_lp_solver(problem, lp_algorithm)
+    if _watched(problem, time_limit, watchdog):
+        info["watchdog"] = True
+        outcome = _run_watched(problem, settings, info)
+    else:
+        h = new_solver(problem, **settings)
+        h.run()
+        outcome = outcome_of(h)
+    return _read_mip_result(outcome, problem, info, mip_rel_gap)
 
+
+def new_solver(problem, *, time_limit, seed, mip_rel_gap, warm, write_model,
+               lp_algorithm="auto"):
+    """A ``highspy.Highs`` holding the multicover MIP of ``problem``, its options set and
+    ``warm`` (a placement) passed as its start; ``write_model`` is exported first."""
     h = new_highs()
     _apply_common_options(h, problem, time_limit=time_limit, seed=seed, mip_rel_gap=mip_rel_gap,
                           lp_algorithm=lp_algorithm)
-    info["mip_lp_solver"] = _mip_lp_solver(problem, lp_algorithm)
     h.passModel(build_highs_model(problem))
     if write_model is not None:
         out = Path(write_model)
@@ -309,35 +346,172 @@ def _run(problem, *, time_limit, seed, mip_rel_gap, warm, write_model, info,
         sol.col_value = x.tolist()
         sol.value_valid = True
         h.setSolution(sol)
-    h.run()
-    return _read_mip_result(h, problem, info, mip_rel_gap)
+    return h
 
 
-def _read_mip_result(h, problem: CoverageProblem, info: dict,
+@dataclasses.dataclass
+class MipOutcome:
+    """What a HiGHS MIP solve ended with, in plain values (it crosses a process boundary)."""
+
+    status: str                      #: HighsModelStatus name ("kOptimal", ...) or "watchdog"
+    col_value: np.ndarray | None     #: the primal point, when HiGHS has a feasible one
+    dual_bound: float                #: HiGHS's mip_dual_bound (-inf when it has none)
+    objective: float                 #: HiGHS's objective_function_value
+    nodes: int                       #: branch-and-bound nodes
+
+
+def outcome_of(h) -> MipOutcome:
+    """The :class:`MipOutcome` of the solve ``h`` has just run."""
+    hinfo = h.getInfo()
+    feasible = int(hinfo.primal_solution_status) == \
+        int(highspy.SolutionStatus.kSolutionStatusFeasible)
+    x = np.asarray(h.getSolution().col_value, dtype=np.float64) if feasible else None
+    return MipOutcome(status=h.getModelStatus().name, col_value=x,
+                      dual_bound=float(hinfo.mip_dual_bound),
+                      objective=float(hinfo.objective_function_value),
+                      nodes=int(hinfo.mip_node_count))
+
+
+#: ``watchdog='auto'`` runs HiGHS in a child process above this many nonzeros (where its
+#: root node can outrun the time limit; below it the child's start, about 0.5 s, would
+#: be most of a solve).
+_WATCHDOG_NNZ = _IPM_NNZ
+
+
+def _watched(problem: CoverageProblem, time_limit, watchdog) -> bool:
+    if time_limit is None or watchdog is False:
+        return False
+    return watchdog is True or problem.nnz > _WATCHDOG_NNZ
+
+
+def _grace_s(time_limit: float) -> float:
+    """How long past ``time_limit`` the watchdog waits for HiGHS to stop on its own."""
+    return max(5.0, 0.05 * float(time_limit))
+
+
+def _spawn_child(stderr) -> subprocess.Popen:
+    """The child process that runs :mod:`lpopt.solvers._highs_child`."""
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parents[2])  # the folder holding this lpopt
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return subprocess.Popen([sys.executable, "-m", "lpopt.solvers._highs_child"],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=stderr, env=env)
+
+
+def _run_watched(problem: CoverageProblem, settings: dict, info: dict) -> MipOutcome:
+    """HiGHS in a child process, killed when it overruns its time limit by the grace.
+
+    The child streams every improving solution and every rise of its dual bound, so a
+    kill loses nothing HiGHS had found: the answer is then the best streamed placement (or
+    the warm start) with the best streamed bound, status ``"watchdog"``.
+    """
+    time_limit = float(settings["time_limit"])
+    t0 = time.perf_counter()
+    err_file = tempfile.TemporaryFile()
+    proc = _spawn_child(err_file)
+    messages: queue.Queue = queue.Queue()
+    job = {"problem": problem, "settings": settings}
+
+    def write_job():
+        try:
+            pickle.dump(job, proc.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+            proc.stdin.close()
+        except (BrokenPipeError, OSError):  # the child is gone: its exit code says why
+            pass
+
+    def read_messages():
+        try:
+            while True:
+                messages.put(pickle.load(proc.stdout))
+        except Exception:  # noqa: BLE001 - EOF or a cut-off message: the stream ended
+            messages.put(None)
+
+    threading.Thread(target=write_job, daemon=True).start()
+    threading.Thread(target=read_messages, daemon=True).start()
+    deadline = t0 + time_limit + _grace_s(time_limit)
+    incumbent, bound, done, ended = None, -math.inf, None, False
+    try:
+        while done is None and not ended:
+            left = deadline - time.perf_counter()
+            if left <= 0:
+                break
+            try:
+                message = messages.get(timeout=left)
+            except queue.Empty:
+                break
+            if message is None:
+                ended = True
+            elif message[0] == "incumbent":
+                bound = max(bound, message[2])
+                mask = np.zeros(problem.n_cols, dtype=bool)
+                mask[message[1]] = True
+                if covers_all(problem, mask):
+                    incumbent = message[1]
+            elif message[0] == "bound":
+                bound = max(bound, message[1])
+            elif message[0] == "done":
+                done = message[1]
+    finally:
+        if done is not None:  # the child is closing its stream; let it exit on its own
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                proc.wait(timeout=5.0)
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+        err_file.seek(0)
+        err = err_file.read().decode(errors="replace").strip()
+        err_file.close()
+    if done is not None:
+        return MipOutcome(**done)
+    elapsed = time.perf_counter() - t0
+    if ended:  # the child died on its own: a crash, or killed from outside (memory)
+        info["child_exit_code"] = proc.returncode
+        info["child_stderr"] = "\n".join(err.splitlines()[-5:])
+        return MipOutcome(status="child_failed", col_value=None, dual_bound=bound,
+                          objective=math.nan, nodes=0)
+    info["watchdog_stopped_s"] = round(elapsed, 3)
+    logger.warning("HiGHS did not stop at its %.0f s time limit (a step of its root node "
+                   "does not check the clock); stopped it after %.0f s", time_limit, elapsed)
+    if incumbent is None and settings["warm"] is not None:
+        incumbent = np.asarray(settings["warm"], dtype=np.int64)
+    x = None
+    if incumbent is not None:
+        x = np.zeros(problem.n_cols)
+        x[incumbent] = 1.0
+    return MipOutcome(status="watchdog", col_value=x, dual_bound=bound, objective=math.nan,
+                      nodes=0)
+
+
+def _read_mip_result(outcome: MipOutcome, problem: CoverageProblem, info: dict,
                      mip_rel_gap: float) -> tuple[Placement, bool]:
     """The placement HiGHS found, and whether its claim of optimality is inconsistent."""
 
-    status = h.getModelStatus()
-    hinfo = h.getInfo()
-    info.update({"highs_status": status.name, "mip_node_count": int(hinfo.mip_node_count)})
-    bound = float(hinfo.mip_dual_bound)
+    status = outcome.status
+    info.update({"highs_status": status, "mip_node_count": outcome.nodes})
+    bound = outcome.dual_bound
     lower = None
     if math.isfinite(bound):
         lower = math.ceil(bound - 1e-6) if integral_costs(problem) else bound
-    if status == highspy.HighsModelStatus.kInfeasible:
+    if status == "kInfeasible":
         return make_placement(problem, None, Status.INFEASIBLE, info=info,
                               message="HiGHS proved that no placement covers every row"), False
+    if status == "child_failed":
+        last = info.get("child_stderr", "").splitlines()[-1:]
+        return make_placement(problem, None, Status.ERROR, info=info,
+                              message=f"the HiGHS child process ended with exit code "
+                                      f"{info.get('child_exit_code')} before its answer"
+                                      + (f": {last[0]}" if last else "")), False
     selected = None
-    if int(hinfo.primal_solution_status) == int(highspy.SolutionStatus.kSolutionStatusFeasible):
-        x = np.asarray(h.getSolution().col_value)
-        mask = x > 0.5
+    if outcome.col_value is not None:
+        mask = np.asarray(outcome.col_value) > 0.5
         if covers_all(problem, mask):
             selected = np.flatnonzero(mask)
         else:
             logger.warning("HiGHS returned a point that leaves a row uncovered; dropped")
-    if status == highspy.HighsModelStatus.kOptimal and selected is not None:
+    if status == "kOptimal" and selected is not None:
         objective = float(problem.costs[selected].sum())
-        reported = float(hinfo.objective_function_value)
+        reported = outcome.objective
         consistent = abs(reported - objective) <= 1e-6 * max(1.0, abs(objective))
         if consistent and lower is not None and proven_by_bound(problem, objective, lower):
             return make_placement(problem, selected, Status.OPTIMAL, lower_bound=lower,
@@ -348,14 +522,15 @@ def _read_mip_result(h, problem: CoverageProblem, info: dict,
         info["reported_objective"] = reported
         return make_placement(problem, selected, Status.FEASIBLE, lower_bound=lower,
                               info=info), True
-    limits = {highspy.HighsModelStatus.kTimeLimit, highspy.HighsModelStatus.kIterationLimit,
-              highspy.HighsModelStatus.kSolutionLimit, highspy.HighsModelStatus.kInterrupt,
-              highspy.HighsModelStatus.kObjectiveBound, highspy.HighsModelStatus.kMemoryLimit}
+    limits = {"kTimeLimit", "kIterationLimit", "kSolutionLimit", "kInterrupt",
+              "kObjectiveBound", "kMemoryLimit", "watchdog"}
     if status in limits:
-        what = "time limit" if status == highspy.HighsModelStatus.kTimeLimit else status.name
-        msg = (f"{what} reached; best placement found so far" if selected is not None
-               else f"{what} reached before any feasible placement")
+        what = {"kTimeLimit": "time limit reached",
+                "watchdog": "HiGHS overran its time limit and was stopped"}.get(
+                    status, f"{status} reached")
+        msg = (f"{what}; best placement found so far" if selected is not None
+               else f"{what} before any feasible placement")
         return make_placement(problem, selected, Status.LIMIT_REACHED, lower_bound=lower,
                               message=msg, info=info), False
     return make_placement(problem, None, Status.ERROR, info=info,
-                          message=f"HiGHS ended with model status {status.name}"), False
+                          message=f"HiGHS ended with model status {status}"), False
