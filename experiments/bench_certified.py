@@ -43,7 +43,7 @@ from pathlib import Path
 from lpopt._io import atomic_open
 from lpopt.problem import check_feasible
 from lpopt.problem_io import load_problem
-from lpopt.provenance import write_meta
+from lpopt.provenance import code_version, write_meta
 from lpopt.reduce import reduce_problem
 from lpopt.solvers import solve
 
@@ -57,7 +57,7 @@ METHODS = {
 }
 COLUMNS = ["instance", "cover_n", "sensors", "method", "status", "count", "bound",
            "certified_gap_pct", "time_s", "reduce_s", "time_limit_s", "n_candidates",
-           "n_rows_reduced", "n_cols_reduced", "lp_init_s", "seed"]
+           "n_rows_reduced", "n_cols_reduced", "lp_init_s", "seed", "code"]
 
 
 def coverage_file(name: str, sensors: str, cache: Path) -> Path:
@@ -107,7 +107,7 @@ def _fmt(v):
 
 def write_csv(rows, out: Path) -> None:
     with atomic_open(out, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS)
+        w = csv.DictWriter(fh, fieldnames=COLUMNS, lineterminator="\n")
         w.writeheader()
         for row in rows:
             w.writerow({k: _fmt(row.get(k)) for k in COLUMNS})
@@ -160,12 +160,14 @@ def main(argv=None) -> int:
         runs.append(("corridor", "no-rgbd", 1, "highs+lag", args.prove))
     rows = []
     if args.out.exists():
-        # keep the rows of instances/sensors this run does not redo (slow to build)
+        # keep every row this run does not redo (the big instances are slow to build)
+        redo = {(name, sensors, n, m, float(limit)) for name, sensors, n, m, limit in runs}
         with open(args.out, newline="") as fh:
             for old in csv.DictReader(fh):
-                if old["instance"] not in args.instances or \
-                        old["sensors"] not in args.sensors:
-                    rows.append(_parse(old))
+                row = _parse(old)
+                if (row["instance"], row["sensors"], row["cover_n"], row["method"],
+                        row["time_limit_s"]) not in redo:
+                    rows.append(row)
     loaded = {}
     for name, sensors, n, method, limit in runs:
         key = (name, sensors)
@@ -175,7 +177,8 @@ def main(argv=None) -> int:
         problem = loaded[key]
         row = {"instance": name, "sensors": sensors, "cover_n": n,
                "n_candidates": problem.n_cols, **solve_one(problem, method, n, limit,
-                                                           args.seed)}
+                                                           args.seed),
+               "code": code_version()}
         rows.append(row)
         print(f"{name} {sensors} n={n} {method}: count={row['count']} bound={row['bound']} "
               f"gap={row['certified_gap_pct']} t={row['time_s']:.1f}s {row['status']}",

@@ -8,8 +8,8 @@ candidates per m^2, with ``--paths`` room-to-room paths, no RGB-D, n = 1), in on
    and all its descendants (the LocalCluster's workers) is sampled every 0.1 s;
 2. every method (``greedy``, ``lagrangian``, ``highs`` and ``lp-round``, each with
    ``--time-limit``) solves the instance as one Dask task, side by side on the same
-   matrix; each task reports its solve time and the peak RSS of its worker process during
-   the solve (sampled every 20 ms).
+   matrix; each task reports its solve time and the peak RSS of its worker process and
+   that process's children (``highs``'s HiGHS child) during the solve (sampled every 0.1 s).
 
 The certified gap of a method is (its objective - the best lower bound any method proved
 on the instance) / its objective; the method's own bound is listed beside it.
@@ -31,7 +31,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import sys
 import threading
 import time
@@ -42,14 +41,15 @@ import pandas as pd
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_memory import SCENARIO, Sampler  # noqa: E402
+from bench_memory import SCENARIO, Sampler, _rss_pss, _tree  # noqa: E402
 
 METHODS = ("greedy", "lagrangian", "highs", "lp-round")
 
 
 def _rss_bytes() -> int:
-    with open("/proc/self/statm") as fh:
-        return int(fh.read().split()[1]) * resource.getpagesize()
+    """RSS of this process and its children (``highs`` runs HiGHS in a child process above
+    300k nonzeros with a time limit: its watchdog)."""
+    return _rss_pss(_tree(os.getpid()))[0]
 
 
 def solve_task(cov, method: str, time_limit: float, seed: int) -> dict:
@@ -63,7 +63,7 @@ def solve_task(cov, method: str, time_limit: float, seed: int) -> dict:
     def sample():
         while not stop.is_set():
             peak[0] = max(peak[0], _rss_bytes())
-            time.sleep(0.02)
+            time.sleep(0.1)
 
     th = threading.Thread(target=sample, daemon=True)
     th.start()
@@ -205,7 +205,7 @@ def _plot(df: pd.DataFrame, path) -> None:
     axes[1].plot(list(x), cov["coverage_peak_rss_gb"], "k^-",
                  label="clause generation (all processes)")
     axes[0].set(yscale="log", ylabel="time [s]", title="Time")
-    axes[1].set(ylabel="peak RSS [GB]", title="Peak memory (solver: its worker)")
+    axes[1].set(ylabel="peak RSS [GB]", title="Peak memory (solver: its worker and children)")
     axes[2].set(ylabel="certified gap [%]", title="Gap to the best bound")
     for ax in axes:
         ax.set_xticks(list(x))
