@@ -71,9 +71,23 @@ def cli_env(tmp_path: Path) -> dict:
 
 
 def start(cmd: list[str], tmp_path: Path, log: Path) -> subprocess.Popen:
-    """Start ``cmd`` with :func:`cli_env`, stdout to /dev/null and stderr to ``log``."""
-    with open(log, "w") as err, open(os.devnull, "w") as devnull:
-        return subprocess.Popen(cmd, env=cli_env(tmp_path), stdout=devnull, stderr=err)
+    """Start ``cmd`` with :func:`cli_env`, stdout to /dev/null and stderr to ``log``.
+
+    The child gets SIGINT at its default even when this process ignores it. A test run
+    started in the background by a non-interactive shell (``pytest ... &``, ``nohup``)
+    ignores SIGINT, exec keeps that, and Python then installs no Ctrl-C handler, so an
+    interrupted run would finish with 0: right for a background job, but not the terminal
+    user's Ctrl-C these tests play. Handlers (unlike SIG_IGN) reset to the default on exec.
+    """
+    ignored = signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+    if ignored:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with open(log, "w") as err, open(os.devnull, "w") as devnull:
+            return subprocess.Popen(cmd, env=cli_env(tmp_path), stdout=devnull, stderr=err)
+    finally:
+        if ignored:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def wait_for_children(proc: subprocess.Popen, n: int, *, timeout_s: float,

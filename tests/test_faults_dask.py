@@ -12,6 +12,7 @@ from __future__ import annotations
 import signal
 import sys
 import time
+from pathlib import Path
 
 import _proc
 import pytest
@@ -73,6 +74,16 @@ def test_keyboard_interrupt_cancels_every_task(cluster, monkeypatch):
     assert _wait_idle(client) == (0, 0), "tasks left on the cluster after the interrupt"
 
 
+def _signal_masks(pid: int) -> dict:
+    """SigBlk/SigIgn/SigCgt of a process, from /proc (empty when it is gone)."""
+    try:
+        lines = Path(f"/proc/{pid}/status").read_text().splitlines()
+    except OSError:
+        return {}
+    return {k: v.strip() for k, _, v in (ln.partition(":") for ln in lines)
+            if k in ("SigBlk", "SigIgn", "SigCgt")}
+
+
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_interrupted_cli_run_leaves_no_output_and_no_task(tmp_path, cluster, sig):
     cl, client = cluster
@@ -93,12 +104,15 @@ def test_interrupted_cli_run_leaves_no_output_and_no_task(tmp_path, cluster, sig
         assert proc.poll() is None, f"the run ended before it could be interrupted: " \
                                     f"{log.read_text()}"
         assert _n_executing(client) > 0, "no task of the run ever executed"
+        masks = _signal_masks(proc.pid)  # to tell, if it fails, whether the signal was ignored
         proc.send_signal(sig)
         proc.wait(timeout=60)
     finally:
         _proc.end(proc)
     stderr = log.read_text()
-    assert proc.returncode == (143 if sig == signal.SIGTERM else 1), stderr
+    assert proc.returncode == (143 if sig == signal.SIGTERM else 1), \
+        f"{stderr}\nsignal masks of the run when signalled: {masks}; output: " \
+        f"{sorted(p.name for p in out_dir.iterdir())}"
     assert "Traceback" not in stderr, stderr
     assert sorted(p.name for p in out_dir.iterdir()) == [], "partial output left behind"
     assert _wait_idle(client) == (0, 0), "tasks left on the cluster after the interrupt"
