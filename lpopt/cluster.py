@@ -39,7 +39,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from .errors import InputError
 
 __all__ = ["SCHEDULER_ENV", "LOCAL", "resolve_scheduler", "dask_client", "run_tasks",
-           "worker_init", "process_pool", "run_pool", "stop_pool"]
+           "worker_init", "set_parent_death_signal", "process_pool", "run_pool", "stop_pool"]
 
 log = logging.getLogger(__name__)
 
@@ -237,7 +237,7 @@ _PR_SET_PDEATHSIG = 1
 _WATCHDOG_PERIOD_S = 0.5
 
 
-def _set_parent_death_signal() -> bool:
+def set_parent_death_signal() -> bool:
     """Ask Linux to SIGKILL this process when its parent dies; False where unsupported."""
     if not sys.platform.startswith("linux"):
         return False
@@ -264,7 +264,7 @@ def worker_init(parent_pid: int) -> None:
     check right after it. Ctrl-C reaches the whole process group: the workers ignore it and
     the parent stops them. SIGTERM ends a worker at once.
     """
-    _set_parent_death_signal()
+    set_parent_death_signal()
     if os.getppid() != parent_pid:
         os._exit(1)
     threading.Thread(target=_watch_parent, args=(parent_pid,), name="lpopt-parent-watch",

@@ -14,9 +14,13 @@ import io
 import os
 import pickle
 import signal
+import sys
 import tempfile
 import threading
+import time
+from pathlib import Path
 
+import _proc
 import numpy as np
 import pytest
 
@@ -160,3 +164,53 @@ def test_child_protocol_streams_feasible_improving_placements():
 def test_bad_watchdog_value_is_refused(bad):
     with pytest.raises(InputError, match="watchdog"):
         solve(_random_problem(0, 1, False), "highs", options={"watchdog": bad})
+
+
+_PARENT = """
+import sys, time
+sys.path.insert(0, {tests!r})
+import numpy as np
+from test_highs_watchdog import _hard_problem
+from lpopt.solvers import solve
+solve(_hard_problem(), "highs", time_limit=60, seed=0, options={{"watchdog": True}})
+"""
+
+
+def _cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process (0 when it is gone)."""
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return 0.0
+    fields = text[text.rindex(")") + 2:].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+@_proc.needs_proc
+def test_child_ends_with_its_parent(tmp_path):
+    """A parent killed with SIGKILL (no finally runs) takes its HiGHS child with it, even
+    one stuck where it writes nothing (HiGHS past its clock)."""
+    script = tmp_path / "parent.py"
+    script.write_text(_PARENT.format(tests=str(Path(__file__).parent)))
+    log = tmp_path / "stderr.txt"
+    parent = _proc.start([sys.executable, str(script)], tmp_path, log)
+    try:
+        found = _proc.wait_for_children(parent, 1, timeout_s=60, poll_s=0.1)
+        assert len(found) == 1, f"no HiGHS child started: {log.read_text()}"
+        # 2 s of CPU: far past its start (imports, the parent-death signal; under 1 s) and
+        # into HiGHS. Frozen, it writes nothing, so no broken pipe can end it: only its
+        # parent's death
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and _cpu_s(found[0]) < 2.0:
+            time.sleep(0.05)
+        os.kill(found[0], signal.SIGSTOP)
+        parent.kill()
+        parent.wait()
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and _proc.alive(found[0]):
+            time.sleep(0.1)
+        assert not _proc.alive(found[0]), \
+            f"the HiGHS child outlived its parent: {_proc.stat(found[0])} " \
+            f"{Path(f'/proc/{found[0]}/cmdline').read_bytes()!r}"
+    finally:
+        _proc.end(parent)

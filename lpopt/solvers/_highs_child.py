@@ -5,9 +5,11 @@ separation (its mod-k separator, after an IPM root LP) can run for minutes past
 ``time_limit`` and ignores ``cancelSolve``. Only a process can be stopped there, so the
 parent runs the solve here and kills this process when the limit is long past.
 
-Protocol: the parent writes one pickled job (a dict) on stdin; this process writes pickled
-tuples on its original stdout, flushed one by one so that the parent has every one of them
-when it kills the process:
+The child ends with its parent (``PR_SET_PDEATHSIG`` on Linux), as lpopt's pool workers do.
+
+Protocol: the parent (its pid the one argument) writes one pickled job (a dict) on stdin;
+this process writes pickled tuples on its original stdout, flushed one by one so that the
+parent has every one of them when it kills the process:
 
 - ``("incumbent", selected, dual_bound)`` for every improving solution HiGHS finds;
 - ``("bound", dual_bound)`` whenever HiGHS's global dual bound rises;
@@ -25,10 +27,16 @@ import sys
 
 import numpy as np
 
+from lpopt.cluster import set_parent_death_signal
 from lpopt.solvers.highs import new_solver, outcome_of
 
 
 def main() -> int:
+    # end with the parent, whatever kills it: the kernel SIGKILLs this process when the
+    # parent dies, and the parent may have died before that took effect
+    set_parent_death_signal()
+    if len(sys.argv) > 1 and os.getppid() != int(sys.argv[1]):
+        return 1
     out = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)  # anything HiGHS prints goes to stderr, never into the message stream
     job = pickle.load(sys.stdin.buffer)

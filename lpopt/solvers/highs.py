@@ -394,7 +394,8 @@ def _spawn_child(stderr) -> subprocess.Popen:
     env = dict(os.environ)
     root = str(Path(__file__).resolve().parents[2])  # the folder holding this lpopt
     env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    return subprocess.Popen([sys.executable, "-m", "lpopt.solvers._highs_child"],
+    return subprocess.Popen([sys.executable, "-m", "lpopt.solvers._highs_child",
+                             str(os.getpid())],
                             stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                             stderr=stderr, env=env)
 
