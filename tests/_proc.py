@@ -34,14 +34,26 @@ def corridor_toml(name: str, *, count: int = 30, rgbd: bool = False) -> str:
     return text + ("[rgbd]\nenabled = true\n" if rgbd else "")
 
 
-def stat(pid: int) -> tuple[str, int] | None:
-    """(state, ppid) of a process, or None when it no longer exists."""
+def _stat_fields(pid: int) -> list[str] | None:
+    """The fields of ``/proc/PID/stat`` after the command name (state first), or None."""
     try:
         text = Path(f"/proc/{pid}/stat").read_text()
     except OSError:
         return None
-    fields = text[text.rindex(")") + 2:].split()
-    return fields[0], int(fields[1])
+    return text[text.rindex(")") + 2:].split()
+
+
+def stat(pid: int) -> tuple[str, int] | None:
+    """(state, ppid) of a process, or None when it no longer exists."""
+    fields = _stat_fields(pid)
+    return None if fields is None else (fields[0], int(fields[1]))
+
+
+def cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process (0 when it is gone)."""
+    fields = _stat_fields(pid)
+    return 0.0 if fields is None else \
+        (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def children(pid: int) -> list[int]:

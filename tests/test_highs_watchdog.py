@@ -176,16 +176,6 @@ solve(_hard_problem(), "highs", time_limit=60, seed=0, options={{"watchdog": Tru
 """
 
 
-def _cpu_s(pid: int) -> float:
-    """User + system CPU seconds of a process (0 when it is gone)."""
-    try:
-        text = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return 0.0
-    fields = text[text.rindex(")") + 2:].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
 @_proc.needs_proc
 def test_child_ends_with_its_parent(tmp_path):
     """A parent killed with SIGKILL (no finally runs) takes its HiGHS child with it, even
@@ -201,7 +191,7 @@ def test_child_ends_with_its_parent(tmp_path):
         # into HiGHS. Frozen, it writes nothing, so no broken pipe can end it: only its
         # parent's death
         deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and _cpu_s(found[0]) < 2.0:
+        while time.monotonic() < deadline and _proc.cpu_s(found[0]) < 2.0:
             time.sleep(0.05)
         os.kill(found[0], signal.SIGSTOP)
         parent.kill()

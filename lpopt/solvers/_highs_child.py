@@ -41,7 +41,7 @@ def main() -> int:
     os.dup2(2, 1)  # anything HiGHS prints goes to stderr, never into the message stream
     job = pickle.load(sys.stdin.buffer)
     problem = job["problem"]
-    best = [-math.inf]
+    best = -math.inf  # the highest dual bound sent so far
 
     def send(message) -> None:
         pickle.dump(message, out, protocol=pickle.HIGHEST_PROTOCOL)
@@ -52,15 +52,16 @@ def main() -> int:
         return value if math.isfinite(value) else -math.inf
 
     def on_improving(event) -> None:
+        nonlocal best
         x = np.asarray(event.data_out.mip_solution, dtype=np.float64)
-        b = bound_of(event)
-        best[0] = max(best[0], b)
-        send(("incumbent", np.flatnonzero(x > 0.5), best[0]))
+        best = max(best, bound_of(event))
+        send(("incumbent", np.flatnonzero(x > 0.5), best))
 
     def on_interrupt_poll(event) -> None:
+        nonlocal best
         b = bound_of(event)
-        if b > best[0] + 1e-9:
-            best[0] = b
+        if b > best + 1e-9:
+            best = b
             send(("bound", b))
 
     h = new_solver(problem, **job["settings"])
