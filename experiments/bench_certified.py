@@ -15,8 +15,10 @@ each with and without RGB-D, then for every cover factor solves the reduced prob
 - ``highs+lag``: ``highs`` with ``warm_start='lagrangian'`` at ``--time-limit`` (the
   exact path: Lagrangian bound and placement, then HiGHS with the MIP's LP by IPM),
 
-side by side in one run, and with ``--prove SECONDS`` also ``highs+lag`` on the long
-corridor, n = 1, no RGB-D, at that limit (the "proven optimum within 10 minutes" target).
+side by side in one run, and with ``--prove SECONDS`` also ``highs+probe`` on the long
+corridor, n = 1, no RGB-D, at that limit (the "proven optimum within 10 minutes" target):
+``highs`` after a Lagrangian stage of 10 % of the limit, with block-sum probing
+(:mod:`lpopt.solvers.probe`) given 90 % of the rest.
 Prints a table (instance, n, sensors, method, count, bound, certified gap, time) and
 writes ``results/certified.csv`` with a ``.meta.json``. Every placement is mapped back to
 the original problem and re-checked by :func:`lpopt.problem.check_feasible`.
@@ -54,10 +56,14 @@ SCENARIOS = {"corridor": HERE / "certified_corridor.toml",
 METHODS = {
     "lagrangian": ("lagrangian", {}),
     "highs+lag": ("highs", {"warm_start": "lagrangian", "lagrangian_share": 0.5}),
+    # the proof run: a short Lagrangian stage (its 144 / 143 comes in seconds), then
+    # block-sum probing with most of the time, HiGHS with the rest
+    "highs+probe": ("highs", {"warm_start": "lagrangian", "lagrangian_share": 0.1,
+                              "probe": True, "probe_share": 0.9}),
 }
 COLUMNS = ["instance", "cover_n", "sensors", "method", "status", "count", "bound",
            "certified_gap_pct", "time_s", "reduce_s", "time_limit_s", "n_candidates",
-           "n_rows_reduced", "n_cols_reduced", "lp_init_s", "seed", "code"]
+           "n_rows_reduced", "n_cols_reduced", "lp_init_s", "probe_s", "seed", "code"]
 
 
 def coverage_file(name: str, sensors: str, cache: Path) -> Path:
@@ -91,10 +97,12 @@ def solve_one(problem, method: str, n: int, time_limit: float, seed: int) -> dic
     if count is not None and bound is not None and count > 0:
         gap = 100.0 * (count - bound) / count
     lp_s = r.info.get("lp_init_s")
+    probe_s = (r.info.get("probe") or {}).get("seconds")
     return {"method": method, "status": r.status.value, "count": count, "bound": bound,
             "certified_gap_pct": gap, "time_s": total, "reduce_s": reduce_s,
             "time_limit_s": time_limit, "n_rows_reduced": red.problem.n_rows,
-            "n_cols_reduced": red.problem.n_cols, "lp_init_s": lp_s, "seed": seed}
+            "n_cols_reduced": red.problem.n_cols, "lp_init_s": lp_s, "probe_s": probe_s,
+            "seed": seed}
 
 
 def _fmt(v):
@@ -117,18 +125,19 @@ def _parse(old: dict) -> dict:
     out = dict(old)
     for k in ("cover_n", "count", "n_candidates", "n_rows_reduced", "n_cols_reduced", "seed"):
         out[k] = int(float(old[k])) if old.get(k) else None
-    for k in ("bound", "certified_gap_pct", "time_s", "reduce_s", "time_limit_s", "lp_init_s"):
+    for k in ("bound", "certified_gap_pct", "time_s", "reduce_s", "time_limit_s", "lp_init_s",
+              "probe_s"):
         out[k] = float(old[k]) if old.get(k) else None
     return out
 
 
 def table(rows) -> str:
-    head = (f"{'instance':9} {'n':>2} {'sensors':8} {'method':10} {'count':>6} {'bound':>8} "
+    head = (f"{'instance':9} {'n':>2} {'sensors':8} {'method':11} {'count':>6} {'bound':>8} "
             f"{'gap%':>6} {'time_s':>7} {'limit':>5}  status")
     lines = [head, "-" * len(head)]
     for r in rows:
         gap = r["certified_gap_pct"]
-        lines.append(f"{r['instance']:9} {r['cover_n']:>2} {r['sensors']:8} {r['method']:10} "
+        lines.append(f"{r['instance']:9} {r['cover_n']:>2} {r['sensors']:8} {r['method']:11} "
                      f"{_fmt(r['count']):>6} {_fmt(r['bound']):>8} "
                      f"{'' if gap is None else f'{gap:.2f}':>6} {r['time_s']:7.1f} "
                      f"{r['time_limit_s']:5.0f}  {r['status']}")
@@ -146,10 +155,11 @@ def main(argv=None) -> int:
     ap.add_argument("--cover", nargs="+", type=int, default=[1, 5])
     ap.add_argument("--sensors", nargs="+", default=["no-rgbd", "rgbd"],
                     choices=["no-rgbd", "rgbd"])
-    ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    ap.add_argument("--methods", nargs="+", default=["lagrangian", "highs+lag"],
+                    choices=list(METHODS))
     ap.add_argument("--time-limit", type=float, default=120.0, help="seconds per solve")
     ap.add_argument("--prove", type=float, default=None, metavar="SECONDS",
-                    help="also run highs+lag on corridor n=1 no-rgbd at this limit")
+                    help="also run highs+probe on corridor n=1 no-rgbd at this limit")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cache", type=Path, default=Path("/tmp/lpopt-big"))
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
@@ -157,7 +167,7 @@ def main(argv=None) -> int:
     runs = [(name, sensors, n, m, args.time_limit) for name in args.instances
             for sensors in args.sensors for n in args.cover for m in args.methods]
     if args.prove is not None:
-        runs.append(("corridor", "no-rgbd", 1, "highs+lag", args.prove))
+        runs.append(("corridor", "no-rgbd", 1, "highs+probe", args.prove))
     rows = []
     if args.out.exists():
         # keep every row this run does not redo (the big instances are slow to build)

@@ -24,6 +24,7 @@ from ..problem import CoverageProblem
 from .greedy import greedy_order
 from .lagrangian import lagrangian
 from .lp import build_highs_model, new_highs, quiet_stdout
+from .probe import prove_budget
 from .result import (
     Placement,
     Status,
@@ -64,6 +65,15 @@ HIGHS_OPTIONS = {
                 "(HiGHS 1.16 can spend minutes past it in root cut separation on big "
                 "matrices): 'auto' (default: above 300k nonzeros, with a time limit), True "
                 "or False",
+    "probe": "warm_start='lagrangian': when the Lagrangian placement is one cost unit above "
+             "its bound (integer costs), try to prove it optimal by block-sum probing "
+             "(lpopt.solvers.probe: LPs only, for the long banded matrices where branch and "
+             "bound stalls) before HiGHS: 'auto' (default: above 300k nonzeros), True or "
+             "False",
+    "probe_block_mass": "probe: LP mass per block of columns, > 0 (default 9: about 70 m of "
+                        "the corridor)",
+    "probe_share": "probe: share of the time left after the Lagrangian method given to the "
+                   "probe, in (0, 1) (default 0.6); HiGHS gets the rest if it fails",
 }
 
 #: ``lp_algorithm='auto'`` switches the MIP's LP solver to IPM above this many nonzeros.
@@ -142,6 +152,19 @@ def highs(problem: CoverageProblem, *, time_limit=None, seed=None, options=None)
     if not (isinstance(watchdog, (bool, np.bool_)) or watchdog == "auto"):
         raise InputError(f"options['watchdog']: must be 'auto', True or False, "
                          f"got {watchdog!r}")
+    probe = opts.get("probe", "auto")
+    if not (isinstance(probe, (bool, np.bool_)) or probe == "auto"):
+        raise InputError(f"options['probe']: must be 'auto', True or False, got {probe!r}")
+    probe_share = opts.get("probe_share", 0.6)
+    if isinstance(probe_share, bool) or not isinstance(probe_share, (int, float, np.number)) \
+            or not (0.0 < float(probe_share) < 1.0):
+        raise InputError(f"options['probe_share']: must be a number in (0, 1), "
+                         f"got {probe_share!r}")
+    probe_mass = opts.get("probe_block_mass", 9.0)
+    if isinstance(probe_mass, bool) or not isinstance(probe_mass, (int, float, np.number)) \
+            or not float(probe_mass) > 0.0:
+        raise InputError(f"options['probe_block_mass']: must be a number > 0, "
+                         f"got {probe_mass!r}")
     certify = opts.get("certify_gap")
     if certify is not None and (isinstance(certify, bool)
                                 or not isinstance(certify, (int, float, np.number))
@@ -154,7 +177,9 @@ def highs(problem: CoverageProblem, *, time_limit=None, seed=None, options=None)
         res = _highs_after_lagrangian(problem, time_limit=time_limit, seed=seed,
                                       mip_rel_gap=first_gap, write_model=write_model,
                                       share=float(share), n_iter=int(n_iter), t0=t0,
-                                      lp_algorithm=lp_algorithm, watchdog=watchdog)
+                                      lp_algorithm=lp_algorithm, watchdog=watchdog,
+                                      probe=probe, probe_share=float(probe_share),
+                                      probe_mass=float(probe_mass))
     else:
         info: dict = {}
         warm = None
@@ -207,7 +232,8 @@ _LAGRANGIAN_ITERATIONS = 2000
 
 
 def _highs_after_lagrangian(problem, *, time_limit, seed, mip_rel_gap, write_model, share,
-                            n_iter, t0, lp_algorithm="auto", watchdog="auto") -> Placement:
+                            n_iter, t0, lp_algorithm="auto", watchdog="auto", probe="auto",
+                            probe_share=0.6, probe_mass=9.0) -> Placement:
     """``warm_start='lagrangian'``: the Lagrangian method, then HiGHS from its placement.
 
     The Lagrangian method runs for ``share * time_limit`` seconds (or ``n_iter``
@@ -243,6 +269,21 @@ def _highs_after_lagrangian(problem, *, time_limit, seed, mip_rel_gap, write_mod
                                   message="the Lagrangian bound meets the gap tolerance",
                                   info=info)
     left = None if time_limit is None else float(time_limit) - (time.perf_counter() - t0)
+    if lag.selected is not None and lag_bound is not None and (left is None or left > 0) \
+            and _probe_wanted(problem, lag.objective, lag_bound, probe):
+        pr = prove_budget(problem, lag.objective - 1.0, block_mass=probe_mass,
+                          time_limit=None if left is None else probe_share * left)
+        info["probe"] = pr.summary()
+        if pr.proven:
+            info["highs_skipped"] = True
+            return make_placement(problem, lag.selected, Status.OPTIMAL,
+                                  lower_bound=pr.lower_bound, info=info,
+                                  message="block-sum probing proves the Lagrangian "
+                                          "placement optimal")
+        if pr.lower_bound is not None and pr.lower_bound > lag_bound:
+            lag_bound = pr.lower_bound
+            info["lagrangian_bound"] = lag_bound
+        left = None if time_limit is None else float(time_limit) - (time.perf_counter() - t0)
     if left is not None and left <= 0.0:
         info["highs_skipped"] = True
         status = Status.LIMIT_REACHED if lag.selected is not None else lag.status
@@ -266,6 +307,16 @@ def _highs_after_lagrangian(problem, *, time_limit, seed, mip_rel_gap, write_mod
                        kept="kept the Lagrangian placement",
                        proven="the larger of the Lagrangian and HiGHS bounds proves the "
                               "placement optimal")
+
+
+def _probe_wanted(problem: CoverageProblem, objective: float, bound: float, probe) -> bool:
+    """Probe when every cost is an integer and one unit separates the placement from the
+    bound (``'auto'``: and the matrix is big enough that branch and bound stalls)."""
+    if probe is False or not integral_costs(problem):
+        return False
+    if probe == "auto":
+        return problem.nnz > _IPM_NNZ and objective - math.ceil(bound - 1e-6) <= 1.0 + 1e-9
+    return True
 
 
 def _cheaper_of(problem, first: Placement, second: Placement, *, lower, info, kept: str,

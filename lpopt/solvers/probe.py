@@ -1,0 +1,380 @@
+"""Block-sum probing: a proof that no placement costs ``budget`` or less.
+
+Branch and bound cannot close the last unit on long, banded instances: on the 1120 m
+corridor (n = 1, 17,098 x 5,190 after reduction) the LP gives 142.78, a placement of 144 is
+found in seconds, and HiGHS spends ten minutes in root cut separation without deciding
+between 143 and 144. This module decides it with LPs only.
+
+Order the columns along the band (reverse Cuthill-McKee on the row-column graph) and cut
+the order into blocks of about ``block_mass`` units of LP mass. For a block ``k`` let
+``S_k`` be the number of its columns a placement selects: an integer. Suppose a placement
+costs at most ``B``. Then it satisfies the LP with the extra row ``c.x <= B``, so
+``min S_k`` over that LP, rounded up, is a valid lower bound on its ``S_k`` (and ``max S_k``
+rounded down an upper bound). Each such bound is added as a row ``lo_k <= S_k <= hi_k`` and
+tightens the next. When the LP with these rows and without the budget row costs more than
+``B``, no placement costs ``B`` or less. The argument never branches: every step is one LP,
+and every number it uses is a Lagrangian bound computed here from HiGHS's row duals with
+numpy (:func:`_safe_bound`), valid whatever HiGHS's tolerances, so the proof does not rest
+on HiGHS's status codes.
+
+It is a cutting-plane loop: after each new block row the LP is solved again (budget
+released); its value ``v`` is always a valid lower bound (a placement either costs more than
+``B`` or obeys the rows, so costs at least ``v``), and its block sums pick the next probe
+(the block whose sum is most fractional in the right direction).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..problem import CoverageProblem
+from .lp import build_highs_model, highspy, new_highs
+from .result import integral_costs
+
+__all__ = ["ProbeResult", "band_order", "prove_budget"]
+
+logger = logging.getLogger(__name__)
+
+#: Slack below which a rounded bound is not trusted to move (float sums, IPM tolerances).
+_ROUND_EPS = 1e-6
+
+#: HiGHS's ``ipm_optimality_tolerance`` for the probes (its default is 1e-8).
+_IPM_TOL = 1e-5
+
+
+@dataclass(frozen=True)
+class ProbeResult:
+    """The outcome of :func:`prove_budget`.
+
+    ``proven`` means no placement costs ``budget`` or less; ``lower_bound`` is then the
+    least cost a placement can have by that proof (``floor(budget) + 1`` with integer costs,
+    else ``budget``). Without a proof ``lower_bound`` is the best LP value under the block
+    rows, which is still valid. ``probes`` counts the LPs of block sums, ``cuts`` the block
+    rows that moved.
+    """
+
+    proven: bool
+    budget: float
+    lower_bound: float | None
+    probes: int
+    cuts: int
+    lps: int
+    n_blocks: int
+    seconds: float
+    message: str
+    blocks: list = field(default_factory=list, repr=False)
+
+    def summary(self) -> dict:
+        """The JSON-ready record put in a placement's ``info``."""
+        return {"proven": self.proven, "budget": self.budget,
+                "lower_bound": self.lower_bound, "probes": self.probes, "cuts": self.cuts,
+                "lps": self.lps, "n_blocks": self.n_blocks,
+                "seconds": round(self.seconds, 3), "message": self.message}
+
+
+def band_order(problem: CoverageProblem) -> np.ndarray:
+    """Columns in reverse Cuthill-McKee order of the bipartite row-column graph.
+
+    On a corridor this is the order along its length (Spearman 0.99999 against the
+    candidates' x on the 1120 m corridor); on any problem it keeps columns that share rows
+    close, which is what makes a block's sum depend on few rows outside it.
+    """
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+    a = sp.csr_matrix((np.ones(problem.nnz, dtype=np.int8), problem.matrix.indices,
+                       problem.matrix.indptr), shape=problem.matrix.shape)
+    graph = sp.bmat([[None, a], [a.T, None]], format="csr")
+    perm = reverse_cuthill_mckee(graph, symmetric_mode=True)
+    return (perm[perm >= problem.n_rows] - problem.n_rows).astype(np.int64)
+
+
+def _blocks(order: np.ndarray, x: np.ndarray, block_mass: float,
+            by: str = "mass") -> np.ndarray:
+    """Block id per column: consecutive runs of ``order``, as many as ``block_mass`` goes
+    into the LP mass ``x.sum()``, of equal LP mass (``by="mass"``) or equal length
+    (``by="count"``)."""
+    total = float(x.sum())
+    n_blocks = max(1, round(total / block_mass)) if total > 0 else 1
+    w = x if by == "mass" else np.ones_like(x)
+    total = float(w.sum())
+    cum = np.cumsum(w[order]) - 0.5 * w[order]
+    ids = np.minimum((cum * n_blocks / max(total, 1e-12)).astype(np.int64), n_blocks - 1)
+    out = np.empty(order.size, dtype=np.int64)
+    out[order] = ids
+    # a block without columns would make an empty row: renumber the ones in use
+    _, out = np.unique(out, return_inverse=True)
+    return out
+
+
+class _Model:
+    """The LP with the budget row and one row per block, and the safe bound of a solve."""
+
+    def __init__(self, problem: CoverageProblem, blk: np.ndarray, budget: float):
+        self.p, self.blk, self.budget = problem, blk, float(budget)
+        self.n_blocks = int(blk.max()) + 1
+        self.size = np.bincount(blk, minlength=self.n_blocks).astype(np.float64)
+        self.lo = np.zeros(self.n_blocks)
+        self.hi = self.size.copy()
+        self.costs = np.asarray(problem.costs, dtype=np.float64)
+        m, n = problem.n_rows, problem.n_cols
+        self.h = h = new_highs()
+        h.passModel(build_highs_model(problem, integer=False))
+        idx = np.arange(n, dtype=np.int32)
+        h.addRow(-highspy.kHighsInf, highspy.kHighsInf, n, idx, self.costs)
+        self.budget_row = m
+        order = np.argsort(blk, kind="stable").astype(np.int32)
+        starts = np.searchsorted(blk[order], np.arange(self.n_blocks)).astype(np.int32)
+        h.addRows(self.n_blocks, self.lo, self.hi, n, starts, order, np.ones(n))
+        self.first_block_row = m + 1
+        h.setOptionValue("solver", "ipm")
+        h.setOptionValue("run_crossover", "off")
+        # the bounds are rounded to integers and made safe from the duals, so a loose IPM
+        # tolerance loses nothing but a little slack
+        h.setOptionValue("ipm_optimality_tolerance", _IPM_TOL)
+        self.lps = 0
+
+    def set_block(self, k: int) -> None:
+        self.h.changeRowBounds(self.first_block_row + k, self.lo[k], self.hi[k])
+
+    def solve(self, costs: np.ndarray, with_budget: bool, time_limit, ray: bool = False):
+        """Solve ``min costs.x`` (budget row on or off); the safe bound and x, or None.
+        An infeasible LP is 'certified' when ``ray`` and a dual ray checks out."""
+        h = self.h
+        h.changeColsCost(self.p.n_cols, np.arange(self.p.n_cols, dtype=np.int32), costs)
+        h.changeRowBounds(self.budget_row, -highspy.kHighsInf,
+                          self.budget if with_budget else highspy.kHighsInf)
+        if time_limit is not None:
+            h.setOptionValue("time_limit", max(1e-3, float(time_limit)))
+        h.run()
+        self.lps += 1
+        status = h.getModelStatus()
+        sol = h.getSolution()
+        if status == highspy.HighsModelStatus.kInfeasible:
+            return ("certified" if ray and self.farkas(with_budget) else "infeasible"), \
+                None, None
+        if not sol.dual_valid or status == highspy.HighsModelStatus.kTimeLimit:
+            return "stopped", None, None
+        y = np.nan_to_num(np.asarray(sol.row_dual, dtype=np.float64), nan=0.0,
+                          posinf=0.0, neginf=0.0)
+        x = np.clip(np.nan_to_num(np.asarray(sol.col_value, dtype=np.float64)), 0.0, 1.0)
+        return "ok", self.safe_bound(costs, y, with_budget), x
+
+    def farkas(self, with_budget: bool) -> bool:
+        """Is HiGHS's infeasibility backed by a dual ray that numpy checks (``L(ray) > 0``
+        with zero costs: no x in the box meets the rows)? The ray needs simplex without
+        presolve: the LP is solved again so when the first solve left none."""
+        h = self.h
+        ray = None
+        for solver in ("ipm", "simplex"):
+            if solver == "simplex":
+                # presolve can find the infeasibility and leave no ray: simplex without it
+                h.setOptionValue("solver", "simplex")
+                h.setOptionValue("presolve", "off")
+                h.run()
+                h.setOptionValue("solver", "ipm")
+                h.setOptionValue("presolve", "choose")
+                self.lps += 1
+            try:
+                _, has, values = h.getDualRay()
+            except Exception:  # noqa: BLE001 - no ray is simply no certificate
+                has, values = False, None
+            if has and values is not None and len(values) == h.getNumRow():
+                ray = np.nan_to_num(np.asarray(values, dtype=np.float64))
+                break
+        if ray is None:
+            return False
+        zero = np.zeros(self.p.n_cols)
+        scale = max(1.0, float(np.abs(ray).max()))
+        return any(self.safe_bound(zero, sign * ray, with_budget) > 1e-7 * scale
+                   for sign in (1.0, -1.0))
+
+    def safe_bound(self, costs, y, with_budget: bool) -> float:
+        return _safe_bound(self.p, self.blk, costs, y, budget=self.budget if with_budget
+                           else None, lo=self.lo, hi=self.hi)
+
+
+def _safe_bound(problem: CoverageProblem, blk, costs, y, *, budget, lo, hi) -> float:
+    """A Lagrangian lower bound on ``min costs.x`` over ``A x >= need``, ``c.x <= budget``
+    (when not None), ``lo_k <= S_k <= hi_k``, ``0 <= x <= 1``, from any row multipliers
+    ``y`` (HiGHS's order: problem rows, budget row, block rows).
+
+    Each multiplier is clipped to the sign its row allows (>= 0 on a lower bound, <= 0 on
+    an upper bound, 0 on a free side), so the bound is valid for every ``y``.
+    """
+    m = problem.n_rows
+    u = np.clip(y[:m], 0.0, None)
+    yb = min(0.0, float(y[m])) if budget is not None else 0.0
+    yk = y[m + 1:]
+    yk = np.where(yk > 0, yk, np.where(yk < 0, yk, 0.0))
+    red = (np.asarray(costs, dtype=np.float64) - problem.csc.T.astype(np.float64) @ u
+           - yb * np.asarray(problem.costs, dtype=np.float64) - yk[blk])
+    value = float(problem.need.astype(np.float64) @ u) + np.minimum(red, 0.0).sum()
+    if budget is not None:
+        value += yb * float(budget)
+    value += float(np.where(yk > 0, yk * lo, yk * hi).sum())
+    return float(value)
+
+
+def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
+                 block_mass: float = 9.0, split: str = "count", workers: int | None = None,
+                 lp_x=None) -> ProbeResult:
+    """Try to prove that no placement of ``problem`` costs ``budget`` or less.
+
+    ``time_limit`` bounds the whole proof (seconds); ``block_mass`` is the LP mass per block
+    (9 fits the corridor: about 70 m of it per block); ``lp_x`` an LP solution to cut the
+    blocks by (solved here when None). The answer never claims a proof it does not have:
+    see :class:`ProbeResult`.
+    """
+    if workers is None:
+        workers = min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                      else (os.cpu_count() or 1))
+    t0 = time.perf_counter()
+    deadline = None if time_limit is None else t0 + float(time_limit)
+    integral = integral_costs(problem)
+    next_cost = math.floor(budget) + 1.0 if integral else float(budget)
+
+    def left():
+        return None if deadline is None else deadline - time.perf_counter()
+
+    def result(proven, bound, msg, model=None, probes=0, cuts=0):
+        blocks = [] if model is None else [(int(k), float(model.lo[k]), float(model.hi[k]))
+                                           for k in range(model.n_blocks)]
+        return ProbeResult(proven=proven, budget=float(budget), lower_bound=bound,
+                           probes=probes, cuts=cuts, lps=0 if model is None else model.lps,
+                           n_blocks=0 if model is None else model.n_blocks,
+                           seconds=time.perf_counter() - t0, message=msg, blocks=blocks)
+
+    if problem.n_rows == 0:
+        return result(budget < 0, 0.0 if budget >= 0 else next_cost,
+                      "no rows: the empty placement costs 0")
+    order = band_order(problem)
+    # the blocks are cut by an LP solution: the plain LP (block rows all trivial)
+    blk0 = np.zeros(problem.n_cols, dtype=np.int64)
+    model = _Model(problem, blk0, budget)
+    if lp_x is None:
+        status, v, lp_x = model.solve(model.costs, False, left())
+        if status != "ok":
+            return result(False, None, f"the LP relaxation did not finish ({status})", model)
+        if v > budget + _ROUND_EPS * max(1.0, abs(budget)):
+            return result(True, next_cost, "the LP bound alone exceeds the budget", model)
+        best = v
+    else:
+        best = None
+    lps = model.lps
+    model = _Model(problem, _blocks(order, np.asarray(lp_x, dtype=np.float64), block_mass, split),
+                   budget)
+    model.lps = lps
+    K = model.n_blocks
+    lo, hi = model.lo.copy(), model.hi.copy()  # the shared block bounds
+    lock = threading.Lock()
+    stats = {"probes": 0, "cuts": 0, "proof": None, "stop": None, "infeasible": None}
+    n_workers = max(1, min(int(workers), K))
+    models = [model] + [_Model(problem, model.blk, budget) for _ in range(n_workers - 1)]
+
+    def sync(m: _Model) -> None:
+        with lock:
+            for k in np.flatnonzero((m.lo != lo) | (m.hi != hi)):
+                m.lo[k], m.hi[k] = lo[k], hi[k]
+                m.set_block(int(k))
+
+    def probe(m: _Model, k: int, sense: int) -> bool:
+        """min (sense 1) or max (-1) of S_k within the budget, on model ``m``; the shared
+        bound tightened. False when the search is over (a proof, or out of time)."""
+        rem = left()
+        if rem is not None and rem <= 0:
+            stats["stop"] = "time limit reached"
+            return False
+        sync(m)
+        c = np.zeros(problem.n_cols)
+        c[model.blk == k] = sense
+        status, v, _ = m.solve(c, True, rem)
+        with lock:
+            stats["probes"] += 1
+            if stats["proof"] or stats["stop"] or stats["infeasible"] is not None:
+                return False
+            if status == "infeasible":
+                # within the budget the block rows leave nothing: the LP under them without
+                # the budget (solved next) costs more than it, a certificate numpy checks
+                stats["infeasible"] = k
+                return False
+            if status != "ok":
+                stats["stop"] = "time limit reached"
+                return False
+            if sense == 1:
+                new = math.ceil(v - _ROUND_EPS)
+                tighter = new > lo[k]
+                lo[k] = max(lo[k], new)
+            else:
+                new = math.floor(-v + _ROUND_EPS)
+                tighter = new < hi[k]
+                hi[k] = min(hi[k], new)
+            stats["cuts"] += int(tighter)
+            logger.debug("probe %d: block %d %s %.4f -> [%g, %g]", stats["probes"], k,
+                         "min" if sense == 1 else "max", sense * v, lo[k], hi[k])
+            if lo[k] > hi[k]:
+                stats["proof"] = f"block {k}: no integer sum is left ({lo[k]:g} > {hi[k]:g})"
+                return False
+        return True
+
+    def worker(w: int, seq) -> None:
+        for k in seq:
+            for sense in (1, -1):
+                if not probe(models[w], int(k), sense):
+                    # a proof, an infeasible probe or the clock: the others stop after their
+                    # current LP (HiGHS's IPM does not poll cancelSolve)
+                    return
+
+    def done(proven, msg):
+        model.lo[:], model.hi[:] = lo, hi
+        return result(proven, next_cost if proven else best, msg, model, stats["probes"],
+                      stats["cuts"])
+
+    # From both ends of the band inwards: where the band ends its rows are rigid, and a
+    # block fixed there narrows its neighbour's range within the budget. With two workers
+    # each end has its own LP (HiGHS releases the GIL); each reads the other's rows first.
+    ends = list(range(K)), list(range(K - 1, -1, -1))
+    if n_workers == 1:
+        seqs = [list(dict.fromkeys(k for pair in zip(*ends) for k in pair))]
+    else:
+        half = (K + 1) // 2
+        seqs = [ends[0][:half], ends[1][:K - half]]
+    while True:
+        before = stats["cuts"]
+        threads = [threading.Thread(target=worker, args=(w, seqs[w]), daemon=True)
+                   for w in range(1, n_workers)]
+        for t in threads:
+            t.start()
+        worker(0, seqs[0])
+        for t in threads:
+            t.join()
+        if stats["proof"]:
+            return done(True, stats["proof"])
+        if stats["stop"]:
+            return done(False, stats["stop"])
+        sync(model)
+        status, v, _ = model.solve(model.costs, False, left(), ray=True)
+        if status == "certified":
+            return done(True, "no fractional placement obeys the block rows (dual ray "
+                        "checked)")
+        if status != "ok":
+            return done(False, "time limit reached" if status == "stopped" else
+                        "HiGHS finds the block rows infeasible, without a checked ray")
+        best = v if best is None else max(best, v)
+        logger.info("probe: %d bounds moved in %d probes, LP under the block rows %.4f "
+                    "(budget %g)", stats["cuts"], stats["probes"], v, budget)
+        if v > budget + _ROUND_EPS * max(1.0, abs(budget)):
+            return done(True, f"the LP under the block rows exceeds the budget "
+                        f"({v:.4f} > {budget:g})")
+        if stats["infeasible"] is not None:
+            return done(False, "HiGHS finds a probe infeasible, but the LP under the block "
+                        "rows does not exceed the budget")
+        if stats["cuts"] == before:
+            return done(False, "no block sum left to tighten")
