@@ -30,7 +30,7 @@ def test_proves_the_integrality_gap_of_disjoint_odd_cycles(workers):
     assert brute_force(p) == 8
     r = prove_budget(p, 7, block_mass=1.5, workers=workers)
     assert r.proven and r.lower_bound == 8
-    assert r.cuts >= 1 and r.n_blocks == 4
+    assert r.tightened >= 1 and r.n_blocks == 4
     # at the optimum itself there is nothing to prove
     r8 = prove_budget(p, 8, block_mass=1.5, workers=workers)
     assert not r8.proven
@@ -39,7 +39,7 @@ def test_proves_the_integrality_gap_of_disjoint_odd_cycles(workers):
 
 def test_a_budget_below_the_lp_is_proven_by_the_lp_alone():
     r = prove_budget(_triangles(3), 4)
-    assert r.proven and r.lower_bound == 5 and r.cuts == 0
+    assert r.proven and r.lower_bound == 5 and r.tightened == 0
     assert "LP bound alone" in r.message
 
 

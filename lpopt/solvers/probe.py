@@ -6,21 +6,25 @@ found in seconds, and HiGHS spends ten minutes in root cut separation without de
 between 143 and 144. This module decides it with LPs only.
 
 Order the columns along the band (reverse Cuthill-McKee on the row-column graph) and cut
-the order into blocks of about ``block_mass`` units of LP mass. For a block ``k`` let
-``S_k`` be the number of its columns a placement selects: an integer. Suppose a placement
-costs at most ``B``. Then it satisfies the LP with the extra row ``c.x <= B``, so
+the order into blocks of equal length, one per ``block_mass`` units of LP mass. For a block
+``k`` let ``S_k`` be the number of its columns a placement selects: an integer. Suppose a
+placement costs at most ``B``. Then it satisfies the LP with the extra row ``c.x <= B``, so
 ``min S_k`` over that LP, rounded up, is a valid lower bound on its ``S_k`` (and ``max S_k``
 rounded down an upper bound). Each such bound is added as a row ``lo_k <= S_k <= hi_k`` and
-tightens the next. When the LP with these rows and without the budget row costs more than
-``B``, no placement costs ``B`` or less. The argument never branches: every step is one LP,
-and every number it uses is a Lagrangian bound computed here from HiGHS's row duals with
-numpy (:func:`_safe_bound`), valid whatever HiGHS's tolerances, so the proof does not rest
-on HiGHS's status codes.
+tightens the next. No placement costs ``B`` or less when a block's range is empty, when
+the LP under the block rows without the budget row costs more than ``B``, or when HiGHS
+finds that LP infeasible and its dual ray passes a check here. The argument never
+branches: every step is one LP, and every number it uses is a Lagrangian bound computed
+here from HiGHS's row duals with numpy (:func:`_safe_bound`), valid whatever HiGHS's
+tolerances, so the proof does not rest on HiGHS's status codes.
 
-It is a cutting-plane loop: after each new block row the LP is solved again (budget
-released); its value ``v`` is always a valid lower bound (a placement either costs more than
-``B`` or obeys the rows, so costs at least ``v``), and its block sums pick the next probe
-(the block whose sum is most fractional in the right direction).
+The blocks are probed from both ends of the band inwards, where the rows are rigid: on the
+corridor the first and last sixteenth must hold exactly 24 markers within a budget of 143,
+which fixes their neighbours' ranges in turn. With two workers each end has its own HiGHS
+LP (HiGHS releases the GIL) and reads the other's rows before each probe. After each sweep
+the LP under the rows is solved without the budget; its value ``v`` is a valid lower bound
+even without a proof (a placement either costs more than ``B`` or obeys the rows, so costs
+at least ``v``).
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from ..problem import CoverageProblem
 from .lp import build_highs_model, highspy, new_highs
@@ -57,15 +62,15 @@ class ProbeResult:
     ``proven`` means no placement costs ``budget`` or less; ``lower_bound`` is then the
     least cost a placement can have by that proof (``floor(budget) + 1`` with integer costs,
     else ``budget``). Without a proof ``lower_bound`` is the best LP value under the block
-    rows, which is still valid. ``probes`` counts the LPs of block sums, ``cuts`` the block
-    rows that moved.
+    rows, which is still valid. ``probes`` counts the LPs of block sums, ``tightened`` the block
+    bounds that moved, ``lps`` the LPs of the first worker (probes, LP values, rays).
     """
 
     proven: bool
     budget: float
     lower_bound: float | None
     probes: int
-    cuts: int
+    tightened: int
     lps: int
     n_blocks: int
     seconds: float
@@ -75,7 +80,7 @@ class ProbeResult:
     def summary(self) -> dict:
         """The JSON-ready record put in a placement's ``info``."""
         return {"proven": self.proven, "budget": self.budget,
-                "lower_bound": self.lower_bound, "probes": self.probes, "cuts": self.cuts,
+                "lower_bound": self.lower_bound, "probes": self.probes, "tightened": self.tightened,
                 "lps": self.lps, "n_blocks": self.n_blocks,
                 "seconds": round(self.seconds, 3), "message": self.message}
 
@@ -87,8 +92,6 @@ def band_order(problem: CoverageProblem) -> np.ndarray:
     candidates' x on the 1120 m corridor); on any problem it keeps columns that share rows
     close, which is what makes a block's sum depend on few rows outside it.
     """
-    from scipy.sparse.csgraph import reverse_cuthill_mckee
-
     a = sp.csr_matrix((np.ones(problem.nnz, dtype=np.int8), problem.matrix.indices,
                        problem.matrix.indptr), shape=problem.matrix.shape)
     graph = sp.bmat([[None, a], [a.T, None]], format="csr")
@@ -244,11 +247,11 @@ def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
     def left():
         return None if deadline is None else deadline - time.perf_counter()
 
-    def result(proven, bound, msg, model=None, probes=0, cuts=0):
+    def result(proven, bound, msg, model=None, probes=0, tightened=0):
         blocks = [] if model is None else [(int(k), float(model.lo[k]), float(model.hi[k]))
                                            for k in range(model.n_blocks)]
         return ProbeResult(proven=proven, budget=float(budget), lower_bound=bound,
-                           probes=probes, cuts=cuts, lps=0 if model is None else model.lps,
+                           probes=probes, tightened=tightened, lps=0 if model is None else model.lps,
                            n_blocks=0 if model is None else model.n_blocks,
                            seconds=time.perf_counter() - t0, message=msg, blocks=blocks)
 
@@ -275,7 +278,7 @@ def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
     K = model.n_blocks
     lo, hi = model.lo.copy(), model.hi.copy()  # the shared block bounds
     lock = threading.Lock()
-    stats = {"probes": 0, "cuts": 0, "proof": None, "stop": None, "infeasible": None}
+    stats = {"probes": 0, "tightened": 0, "proof": None, "stop": None, "infeasible": None}
     n_workers = max(1, min(int(workers), K))
     models = [model] + [_Model(problem, model.blk, budget) for _ in range(n_workers - 1)]
 
@@ -316,7 +319,7 @@ def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
                 new = math.floor(-v + _ROUND_EPS)
                 tighter = new < hi[k]
                 hi[k] = min(hi[k], new)
-            stats["cuts"] += int(tighter)
+            stats["tightened"] += int(tighter)
             logger.debug("probe %d: block %d %s %.4f -> [%g, %g]", stats["probes"], k,
                          "min" if sense == 1 else "max", sense * v, lo[k], hi[k])
             if lo[k] > hi[k]:
@@ -335,7 +338,7 @@ def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
     def done(proven, msg):
         model.lo[:], model.hi[:] = lo, hi
         return result(proven, next_cost if proven else best, msg, model, stats["probes"],
-                      stats["cuts"])
+                      stats["tightened"])
 
     # From both ends of the band inwards: where the band ends its rows are rigid, and a
     # block fixed there narrows its neighbour's range within the budget. With two workers
@@ -347,7 +350,7 @@ def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
         half = (K + 1) // 2
         seqs = [ends[0][:half], ends[1][:K - half]]
     while True:
-        before = stats["cuts"]
+        before = stats["tightened"]
         threads = [threading.Thread(target=worker, args=(w, seqs[w]), daemon=True)
                    for w in range(1, n_workers)]
         for t in threads:
@@ -369,12 +372,12 @@ def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
                         "HiGHS finds the block rows infeasible, without a checked ray")
         best = v if best is None else max(best, v)
         logger.info("probe: %d bounds moved in %d probes, LP under the block rows %.4f "
-                    "(budget %g)", stats["cuts"], stats["probes"], v, budget)
+                    "(budget %g)", stats["tightened"], stats["probes"], v, budget)
         if v > budget + _ROUND_EPS * max(1.0, abs(budget)):
             return done(True, f"the LP under the block rows exceeds the budget "
                         f"({v:.4f} > {budget:g})")
         if stats["infeasible"] is not None:
             return done(False, "HiGHS finds a probe infeasible, but the LP under the block "
                         "rows does not exceed the budget")
-        if stats["cuts"] == before:
+        if stats["tightened"] == before:
             return done(False, "no block sum left to tighten")
