@@ -120,3 +120,16 @@ def test_bad_probe_options_are_refused(bad):
 
     with pytest.raises(InputError, match=next(iter(bad))):
         solve(_triangles(2), "highs", options={"warm_start": "lagrangian", **bad})
+
+
+def test_each_probe_lp_gets_its_own_time_limit():
+    # HiGHS measures time_limit against the run time summed over an object's runs: without
+    # the offset, a long proof's later LPs would stop at once ("time limit reached")
+    from lpopt.solvers.probe import _Model
+
+    p = _triangles(6)
+    model = _Model(p, np.arange(p.n_cols) // 3, budget=11.0)
+    for _ in range(300):
+        status, v, _ = model.solve(model.costs, False, 0.05)
+        assert status == "ok"
+    assert model.h.getRunTime() > 0.05

@@ -155,7 +155,8 @@ class _Model:
         h.changeRowBounds(self.budget_row, -highspy.kHighsInf,
                           self.budget if with_budget else highspy.kHighsInf)
         if time_limit is not None:
-            h.setOptionValue("time_limit", max(1e-3, float(time_limit)))
+            # HiGHS's time_limit is on the object's run time summed over every run
+            h.setOptionValue("time_limit", h.getRunTime() + max(1e-3, float(time_limit)))
         h.run()
         self.lps += 1
         status = h.getModelStatus()
@@ -163,8 +164,10 @@ class _Model:
         if status == highspy.HighsModelStatus.kInfeasible:
             return ("certified" if ray and self.farkas(with_budget) else "infeasible"), \
                 None, None
-        if not sol.dual_valid or status == highspy.HighsModelStatus.kTimeLimit:
+        if status == highspy.HighsModelStatus.kTimeLimit:
             return "stopped", None, None
+        if not sol.dual_valid:
+            return "no duals", None, None
         y = np.nan_to_num(np.asarray(sol.row_dual, dtype=np.float64), nan=0.0,
                           posinf=0.0, neginf=0.0)
         x = np.clip(np.nan_to_num(np.asarray(sol.col_value, dtype=np.float64)), 0.0, 1.0)
@@ -228,13 +231,15 @@ def _safe_bound(problem: CoverageProblem, blk, costs, y, *, budget, lo, hi) -> f
 
 def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
                  block_mass: float = 9.0, split: str = "count", workers: int | None = None,
-                 lp_x=None) -> ProbeResult:
+                 max_sweeps: int = 3, lp_x=None) -> ProbeResult:
     """Try to prove that no placement of ``problem`` costs ``budget`` or less.
 
     ``time_limit`` bounds the whole proof (seconds); ``block_mass`` is the LP mass per block
-    (9 fits the corridor: about 70 m of it per block); ``lp_x`` an LP solution to cut the
-    blocks by (solved here when None). The answer never claims a proof it does not have:
-    see :class:`ProbeResult`.
+    (9 fits the corridor: about 70 m of it per block), ``split`` cuts the band into blocks
+    of equal length (``"count"``) or equal LP mass (``"mass"``); ``workers`` LPs run at a
+    time (default: 2, or 1 on one core), for at most ``max_sweeps`` sweeps; ``lp_x`` an LP
+    solution (solved here when None; only its mass is used with ``"count"``). The answer
+    never claims a proof it does not have: see :class:`ProbeResult`.
     """
     if workers is None:
         workers = min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
@@ -309,7 +314,8 @@ def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
                 stats["infeasible"] = k
                 return False
             if status != "ok":
-                stats["stop"] = "time limit reached"
+                stats["stop"] = ("time limit reached" if status == "stopped" else
+                                 f"a probe LP ended without duals (block {k})")
                 return False
             if sense == 1:
                 new = math.ceil(v - _ROUND_EPS)
@@ -349,7 +355,7 @@ def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
     else:
         half = (K + 1) // 2
         seqs = [ends[0][:half], ends[1][:K - half]]
-    while True:
+    for sweep in range(max_sweeps):
         before = stats["tightened"]
         threads = [threading.Thread(target=worker, args=(w, seqs[w]), daemon=True)
                    for w in range(1, n_workers)]
@@ -368,8 +374,10 @@ def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
             return done(True, "no fractional placement obeys the block rows (dual ray "
                         "checked)")
         if status != "ok":
-            return done(False, "time limit reached" if status == "stopped" else
-                        "HiGHS finds the block rows infeasible, without a checked ray")
+            return done(False, {"stopped": "time limit reached",
+                                "no duals": "the LP under the block rows ended without duals"}
+                        .get(status, "HiGHS finds the block rows infeasible, without a "
+                             "checked ray"))
         best = v if best is None else max(best, v)
         logger.info("probe: %d bounds moved in %d probes, LP under the block rows %.4f "
                     "(budget %g)", stats["tightened"], stats["probes"], v, budget)
@@ -381,3 +389,4 @@ def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
                         "rows does not exceed the budget")
         if stats["tightened"] == before:
             return done(False, "no block sum left to tighten")
+    return done(False, f"no proof after {max_sweeps} sweeps")
