@@ -41,7 +41,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from ..problem import CoverageProblem
-from .lp import build_highs_model, highspy, new_highs
+from .lp import build_highs_model, highspy, lp_relaxation, new_highs
 from .result import integral_costs
 
 __all__ = ["ProbeResult", "band_order", "prove_budget"]
@@ -212,14 +212,14 @@ def _safe_bound(problem: CoverageProblem, blk, costs, y, *, budget, lo, hi) -> f
     (when not None), ``lo_k <= S_k <= hi_k``, ``0 <= x <= 1``, from any row multipliers
     ``y`` (HiGHS's order: problem rows, budget row, block rows).
 
-    Each multiplier is clipped to the sign its row allows (>= 0 on a lower bound, <= 0 on
-    an upper bound, 0 on a free side), so the bound is valid for every ``y``.
+    Each multiplier is clipped to the sign its row allows (>= 0 on a cover row, <= 0 on
+    the budget row, 0 when the budget is off; a block row has both sides, so any sign, and
+    its term is ``y lo`` or ``y hi``), so the bound is valid for every ``y``.
     """
     m = problem.n_rows
     u = np.clip(y[:m], 0.0, None)
     yb = min(0.0, float(y[m])) if budget is not None else 0.0
-    yk = y[m + 1:]
-    yk = np.where(yk > 0, yk, np.where(yk < 0, yk, 0.0))
+    yk = np.asarray(y[m + 1:], dtype=np.float64)
     red = (np.asarray(costs, dtype=np.float64) - problem.csc.T.astype(np.float64) @ u
            - yb * np.asarray(problem.costs, dtype=np.float64) - yk[blk])
     value = float(problem.need.astype(np.float64) @ u) + np.minimum(red, 0.0).sum()
@@ -256,7 +256,8 @@ def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
         blocks = [] if model is None else [(int(k), float(model.lo[k]), float(model.hi[k]))
                                            for k in range(model.n_blocks)]
         return ProbeResult(proven=proven, budget=float(budget), lower_bound=bound,
-                           probes=probes, tightened=tightened, lps=0 if model is None else model.lps,
+                           probes=probes, tightened=tightened,
+                           lps=0 if model is None else model.lps,
                            n_blocks=0 if model is None else model.n_blocks,
                            seconds=time.perf_counter() - t0, message=msg, blocks=blocks)
 
@@ -264,21 +265,19 @@ def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
         return result(budget < 0, 0.0 if budget >= 0 else next_cost,
                       "no rows: the empty placement costs 0")
     order = band_order(problem)
-    # the blocks are cut by an LP solution: the plain LP (block rows all trivial)
-    blk0 = np.zeros(problem.n_cols, dtype=np.int64)
-    model = _Model(problem, blk0, budget)
+    lps = 0
+    best = None
     if lp_x is None:
-        status, v, lp_x = model.solve(model.costs, False, left())
-        if status != "ok":
-            return result(False, None, f"the LP relaxation did not finish ({status})", model)
-        if v > budget + _ROUND_EPS * max(1.0, abs(budget)):
-            return result(True, next_cost, "the LP bound alone exceeds the budget", model)
-        best = v
-    else:
-        best = None
-    lps = model.lps
-    model = _Model(problem, _blocks(order, np.asarray(lp_x, dtype=np.float64), block_mass, split),
-                   budget)
+        # the blocks are cut by the LP's mass: the LP relaxation, with its certified bound
+        lp = lp_relaxation(problem, "ipm", time_limit=left())
+        lps = 1
+        if lp.x is None or lp.bound is None:
+            return result(False, None, f"the LP relaxation did not finish ({lp.status})")
+        if lp.bound > budget + _ROUND_EPS * max(1.0, abs(budget)):
+            return result(True, next_cost, "the LP bound alone exceeds the budget")
+        lp_x, best = lp.x, lp.bound
+    model = _Model(problem, _blocks(order, np.asarray(lp_x, dtype=np.float64), block_mass,
+                                    split), budget)
     model.lps = lps
     K = model.n_blocks
     lo, hi = model.lo.copy(), model.hi.copy()  # the shared block bounds
