@@ -116,10 +116,11 @@ def highs(problem: CoverageProblem, *, time_limit=None, seed=None, options=None)
     ``seed`` sets HiGHS's ``random_seed``. The lower bound is HiGHS's ``mip_dual_bound``
     (rounded up when every cost is an integer); with ``warm_start='lagrangian'`` it is the
     larger of that and the Lagrangian bound (``info["highs_bound"]``,
-    ``info["lagrangian_bound"]``), and HiGHS does not run at all when the Lagrangian bound
-    alone proves the Lagrangian placement. ``watchdog`` runs HiGHS in a child process that
-    is stopped when it overruns the time limit. A placement is returned only after it is
-    checked against every row.
+    ``info["lagrangian_bound"]``; ``info["probe_bound"]`` when block-sum probing raised
+    it), and HiGHS does not run at all when the Lagrangian bound alone, or the probe
+    (``probe``), proves the Lagrangian placement. ``watchdog`` runs HiGHS in a child
+    process that is stopped when it overruns the time limit. A placement is returned only
+    after it is checked against every row.
     """
 
     opts = check_options("highs", options, HIGHS_OPTIONS)
@@ -281,8 +282,9 @@ def _highs_after_lagrangian(problem, *, time_limit, seed, mip_rel_gap, write_mod
                                   message="block-sum probing proves the Lagrangian "
                                           "placement optimal")
         if pr.lower_bound is not None and pr.lower_bound > lag_bound:
+            # the LP under the block rows: valid, and reported beside the Lagrangian bound
             lag_bound = pr.lower_bound
-            info["lagrangian_bound"] = lag_bound
+            info["probe_bound"] = lag_bound
         left = None if time_limit is None else float(time_limit) - (time.perf_counter() - t0)
     if left is not None and left <= 0.0:
         info["highs_skipped"] = True
