@@ -30,6 +30,7 @@ from .result import (
     Status,
     check_options,
     covers_all,
+    float_option,
     integral_costs,
     make_placement,
     proven_by_bound,
@@ -156,16 +157,8 @@ def highs(problem: CoverageProblem, *, time_limit=None, seed=None, options=None)
     probe = opts.get("probe", "auto")
     if not (isinstance(probe, (bool, np.bool_)) or probe == "auto"):
         raise InputError(f"options['probe']: must be 'auto', True or False, got {probe!r}")
-    probe_share = opts.get("probe_share", 0.6)
-    if isinstance(probe_share, bool) or not isinstance(probe_share, (int, float, np.number)) \
-            or not (0.0 < float(probe_share) < 1.0):
-        raise InputError(f"options['probe_share']: must be a number in (0, 1), "
-                         f"got {probe_share!r}")
-    probe_mass = opts.get("probe_block_mass", 9.0)
-    if isinstance(probe_mass, bool) or not isinstance(probe_mass, (int, float, np.number)) \
-            or not float(probe_mass) > 0.0:
-        raise InputError(f"options['probe_block_mass']: must be a number > 0, "
-                         f"got {probe_mass!r}")
+    probe_share = float_option(opts, "probe_share", 0.6, 0.0, 1.0, True, True)
+    probe_mass = float_option(opts, "probe_block_mass", 9.0, 0.0, math.inf, True, True)
     certify = opts.get("certify_gap")
     if certify is not None and (isinstance(certify, bool)
                                 or not isinstance(certify, (int, float, np.number))
@@ -179,8 +172,8 @@ def highs(problem: CoverageProblem, *, time_limit=None, seed=None, options=None)
                                       mip_rel_gap=first_gap, write_model=write_model,
                                       share=float(share), n_iter=int(n_iter), t0=t0,
                                       lp_algorithm=lp_algorithm, watchdog=watchdog,
-                                      probe=probe, probe_share=float(probe_share),
-                                      probe_mass=float(probe_mass))
+                                      probe=probe, probe_share=probe_share,
+                                      probe_mass=probe_mass)
     else:
         info: dict = {}
         warm = None

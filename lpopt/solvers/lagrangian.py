@@ -25,6 +25,8 @@ from .result import (
     Status,
     check_options,
     covers_all,
+    float_option,
+    int_option,
     integral_costs,
     make_placement,
     proven_by_bound,
@@ -742,47 +744,28 @@ def lagrangian_bound(problem: CoverageProblem, u) -> float:
                                    u, rcost))
 
 
-def _int_option(opts, name, default, lo, allow_none=False):
-    v = opts.get(name, default)
-    if v is None and (allow_none or default is None):
-        return None
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
-        raise InputError(f"options['{name}']: must be an integer >= {lo}, got {v!r}")
-    return int(v)
-
-
-def _float_option(opts, name, default, lo, hi, lo_open, hi_open):
-    v = opts.get(name, default)
-    ok = isinstance(v, (int, float, np.number)) and not isinstance(v, bool) and \
-        math.isfinite(v) and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
-    if not ok:
-        interval = f"{'(' if lo_open else '['}{lo}, {hi}{')' if hi_open else ']'}"
-        raise InputError(f"options['{name}']: must lie in {interval}, got {v!r}")
-    return float(v)
-
-
 def _parse_options(options, time_limit, unit_costs):
     opts = check_options("lagrangian", options, LAGRANGIAN_OPTIONS)
     out = {
-        "max_iterations": _int_option(opts, "max_iterations",
-                                      20000 if time_limit is None else None, 1, True),
-        "mip_rel_gap": _float_option(opts, "mip_rel_gap", 0.0, 0.0, 1.0, False, True),
-        "step_factor": _float_option(opts, "step_factor", 0.1, 0.0, 2.0, True, False),
-        "heuristic_iterations": _int_option(opts, "heuristic_iterations", 100, 1),
-        "fix_fraction": _float_option(opts, "fix_fraction", 0.1, 0.0, 1.0, True, False),
-        "refine_fraction": _float_option(opts, "refine_fraction", 0.3, 0.0, 1.0, True, True),
-        "core_per_row": _int_option(opts, "core_per_row", 5, 1),
-        "max_stall_restarts": _int_option(opts, "max_stall_restarts",
-                                          3 if time_limit is None else None, 0, True),
+        "max_iterations": int_option(opts, "max_iterations",
+                                     20000 if time_limit is None else None, 1, True),
+        "mip_rel_gap": float_option(opts, "mip_rel_gap", 0.0, 0.0, 1.0, False, True),
+        "step_factor": float_option(opts, "step_factor", 0.1, 0.0, 2.0, True, False),
+        "heuristic_iterations": int_option(opts, "heuristic_iterations", 100, 1),
+        "fix_fraction": float_option(opts, "fix_fraction", 0.1, 0.0, 1.0, True, False),
+        "refine_fraction": float_option(opts, "refine_fraction", 0.3, 0.0, 1.0, True, True),
+        "core_per_row": int_option(opts, "core_per_row", 5, 1),
+        "max_stall_restarts": int_option(opts, "max_stall_restarts",
+                                         3 if time_limit is None else None, 0, True),
     }
     if out["max_iterations"] is None and out["max_stall_restarts"] is None \
             and time_limit is None:
         raise InputError("options['max_iterations']: None (no limit) needs a time_limit or "
                          "max_stall_restarts")
-    out["weighting_ratio"] = _float_option(opts, "weighting_ratio",
-                                           (1000.0 if time_limit is not None else 100.0)
-                                           if unit_costs else 10.0, 0.0, 1e6, False,
-                                           False)
+    out["weighting_ratio"] = float_option(opts, "weighting_ratio",
+                                          (1000.0 if time_limit is not None else 100.0)
+                                          if unit_costs else 10.0, 0.0, 1e6, False,
+                                          False)
     core = opts.get("core", "auto")
     if core not in ("auto", True, False):
         raise InputError(f"options['core']: must be 'auto', True or False, got {core!r}")
@@ -794,7 +777,7 @@ def _parse_options(options, time_limit, unit_costs):
         raise InputError(f"options['lp_init']: must be 'auto', 'simplex', 'ipm', 'pdlp' or "
                          f"False, got {lp_init!r}")
     out["lp_init"] = lp_init
-    out["lp_share"] = _float_option(opts, "lp_share", 0.4, 0.0, 1.0, True, True)
+    out["lp_share"] = float_option(opts, "lp_share", 0.4, 0.0, 1.0, True, True)
     ls = opts.get("local_search", True)
     if not isinstance(ls, (bool, np.bool_)):
         raise InputError(f"options['local_search']: must be True or False, got {ls!r}")

@@ -99,21 +99,12 @@ def band_order(problem: CoverageProblem) -> np.ndarray:
     return (perm[perm >= problem.n_rows] - problem.n_rows).astype(np.int64)
 
 
-def _blocks(order: np.ndarray, x: np.ndarray, block_mass: float,
-            by: str = "mass") -> np.ndarray:
-    """Block id per column: consecutive runs of ``order``, as many as ``block_mass`` goes
-    into the LP mass ``x.sum()``, of equal LP mass (``by="mass"``) or equal length
-    (``by="count"``)."""
-    total = float(x.sum())
-    n_blocks = max(1, round(total / block_mass)) if total > 0 else 1
-    w = x if by == "mass" else np.ones_like(x)
-    total = float(w.sum())
-    cum = np.cumsum(w[order]) - 0.5 * w[order]
-    ids = np.minimum((cum * n_blocks / max(total, 1e-12)).astype(np.int64), n_blocks - 1)
+def _blocks(order: np.ndarray, n_blocks: int) -> np.ndarray:
+    """Block id per column: ``order`` cut into ``n_blocks`` runs of equal length."""
+    n_blocks = max(1, min(int(n_blocks), order.size))
+    ids = ((np.arange(order.size) + 0.5) * n_blocks / order.size).astype(np.int64)
     out = np.empty(order.size, dtype=np.int64)
-    out[order] = ids
-    # a block without columns would make an empty row: renumber the ones in use
-    _, out = np.unique(out, return_inverse=True)
+    out[order] = np.minimum(ids, n_blocks - 1)
     return out
 
 
@@ -230,16 +221,15 @@ def _safe_bound(problem: CoverageProblem, blk, costs, y, *, budget, lo, hi) -> f
 
 
 def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
-                 block_mass: float = 9.0, split: str = "count", workers: int | None = None,
-                 max_sweeps: int = 3, lp_x=None) -> ProbeResult:
+                 block_mass: float = 9.0, workers: int | None = None,
+                 max_sweeps: int = 3) -> ProbeResult:
     """Try to prove that no placement of ``problem`` costs ``budget`` or less.
 
-    ``time_limit`` bounds the whole proof (seconds); ``block_mass`` is the LP mass per block
-    (9 fits the corridor: about 70 m of it per block), ``split`` cuts the band into blocks
-    of equal length (``"count"``) or equal LP mass (``"mass"``); ``workers`` LPs run at a
-    time (default: 2, or 1 on one core), for at most ``max_sweeps`` sweeps; ``lp_x`` an LP
-    solution (solved here when None; only its mass is used with ``"count"``). The answer
-    never claims a proof it does not have: see :class:`ProbeResult`.
+    ``time_limit`` bounds the whole proof (seconds); there is one block of equal length per
+    ``block_mass`` units of the LP solution's mass (9 fits the corridor: about 70 m of it per
+    block); ``workers`` LPs run at a time (default: 2, or 1 on one core), for at most
+    ``max_sweeps`` sweeps. The answer never claims a proof it does not have: see
+    :class:`ProbeResult`.
     """
     if workers is None:
         workers = min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
@@ -264,21 +254,20 @@ def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
     if problem.n_rows == 0:
         return result(budget < 0, 0.0 if budget >= 0 else next_cost,
                       "no rows: the empty placement costs 0")
-    order = band_order(problem)
-    lps = 0
-    best = None
-    if lp_x is None:
-        # the blocks are cut by the LP's mass: the LP relaxation, with its certified bound
-        lp = lp_relaxation(problem, "ipm", time_limit=left())
-        lps = 1
-        if lp.x is None or lp.bound is None:
-            return result(False, None, f"the LP relaxation did not finish ({lp.status})")
-        if lp.bound > budget + _ROUND_EPS * max(1.0, abs(budget)):
-            return result(True, next_cost, "the LP bound alone exceeds the budget")
-        lp_x, best = lp.x, lp.bound
-    model = _Model(problem, _blocks(order, np.asarray(lp_x, dtype=np.float64), block_mass,
-                                    split), budget)
-    model.lps = lps
+
+    def exceeds(value: float) -> bool:
+        return value > budget + _ROUND_EPS * max(1.0, abs(budget))
+
+    # the LP relaxation, with its certified bound; its mass sets the number of blocks
+    lp = lp_relaxation(problem, "ipm", time_limit=left())
+    if lp.x is None or lp.bound is None:
+        return result(False, None, f"the LP relaxation did not finish ({lp.status})")
+    if exceeds(lp.bound):
+        return result(True, next_cost, "the LP bound alone exceeds the budget")
+    best = lp.bound
+    model = _Model(problem, _blocks(band_order(problem), round(float(lp.x.sum()) / block_mass)),
+                   budget)
+    model.lps = 1
     K = model.n_blocks
     lo, hi = model.lo.copy(), model.hi.copy()  # the shared block bounds
     lock = threading.Lock()
@@ -354,7 +343,7 @@ def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
     else:
         half = (K + 1) // 2
         seqs = [ends[0][:half], ends[1][:K - half]]
-    for sweep in range(max_sweeps):
+    for _ in range(max_sweeps):
         before = stats["tightened"]
         threads = [threading.Thread(target=worker, args=(w, seqs[w]), daemon=True)
                    for w in range(1, n_workers)]
@@ -377,10 +366,10 @@ def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
                                 "no duals": "the LP under the block rows ended without duals"}
                         .get(status, "HiGHS finds the block rows infeasible, without a "
                              "checked ray"))
-        best = v if best is None else max(best, v)
+        best = max(best, v)
         logger.info("probe: %d bounds moved in %d probes, LP under the block rows %.4f "
                     "(budget %g)", stats["tightened"], stats["probes"], v, budget)
-        if v > budget + _ROUND_EPS * max(1.0, abs(budget)):
+        if exceeds(v):
             return done(True, f"the LP under the block rows exceeds the budget "
                         f"({v:.4f} > {budget:g})")
         if stats["infeasible"] is not None:
