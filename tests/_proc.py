@@ -56,6 +56,16 @@ def cpu_s(pid: int) -> float:
         (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def signal_masks(pid: int) -> dict:
+    """SigBlk/SigIgn/SigCgt of a process, from /proc (empty when it is gone)."""
+    try:
+        lines = Path(f"/proc/{pid}/status").read_text().splitlines()
+    except OSError:
+        return {}
+    return {k: v.strip() for k, _, v in (ln.partition(":") for ln in lines)
+            if k in ("SigBlk", "SigIgn", "SigCgt")}
+
+
 def children(pid: int) -> list[int]:
     """The live (not zombie) child processes of ``pid``."""
     out = []

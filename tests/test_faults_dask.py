@@ -12,7 +12,6 @@ from __future__ import annotations
 import signal
 import sys
 import time
-from pathlib import Path
 
 import _proc
 import pytest
@@ -74,16 +73,6 @@ def test_keyboard_interrupt_cancels_every_task(cluster, monkeypatch):
     assert _wait_idle(client) == (0, 0), "tasks left on the cluster after the interrupt"
 
 
-def _signal_masks(pid: int) -> dict:
-    """SigBlk/SigIgn/SigCgt of a process, from /proc (empty when it is gone)."""
-    try:
-        lines = Path(f"/proc/{pid}/status").read_text().splitlines()
-    except OSError:
-        return {}
-    return {k: v.strip() for k, _, v in (ln.partition(":") for ln in lines)
-            if k in ("SigBlk", "SigIgn", "SigCgt")}
-
-
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_interrupted_cli_run_leaves_no_output_and_no_task(tmp_path, cluster, sig):
     cl, client = cluster
@@ -104,7 +93,7 @@ def test_interrupted_cli_run_leaves_no_output_and_no_task(tmp_path, cluster, sig
         assert proc.poll() is None, f"the run ended before it could be interrupted: " \
                                     f"{log.read_text()}"
         assert _n_executing(client) > 0, "no task of the run ever executed"
-        masks = _signal_masks(proc.pid)  # to tell, if it fails, whether the signal was ignored
+        masks = _proc.signal_masks(proc.pid)  # to tell, if it fails, whether the signal was ignored
         proc.send_signal(sig)
         proc.wait(timeout=60)
     finally:

@@ -167,9 +167,8 @@ def test_bad_watchdog_value_is_refused(bad):
 
 
 _PARENT = """
-import sys, time
+import sys
 sys.path.insert(0, {tests!r})
-import numpy as np
 from test_highs_watchdog import _hard_problem
 from lpopt.solvers import solve
 solve(_hard_problem(), "highs", time_limit=60, seed=0, options={{"watchdog": True}})
@@ -184,6 +183,7 @@ def test_child_ends_with_its_parent(tmp_path):
     script.write_text(_PARENT.format(tests=str(Path(__file__).parent)))
     log = tmp_path / "stderr.txt"
     parent = _proc.start([sys.executable, str(script)], tmp_path, log)
+    found: list[int] = []
     try:
         found = _proc.wait_for_children(parent, 1, timeout_s=60, poll_s=0.1)
         assert len(found) == 1, f"no HiGHS child started: {log.read_text()}"
@@ -204,3 +204,6 @@ def test_child_ends_with_its_parent(tmp_path):
             f"{Path(f'/proc/{found[0]}/cmdline').read_bytes()!r}"
     finally:
         _proc.end(parent)
+        for pid in found:  # a child that outlived it (the failure) must not stay stopped
+            if _proc.alive(pid):
+                os.kill(pid, signal.SIGKILL)
