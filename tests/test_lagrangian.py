@@ -64,7 +64,9 @@ def small_instances(draw):
     options = draw(st.sampled_from([None, FAST, {**FAST, "core": True, "core_per_row": 1},
                                     {**FAST, "local_search": False},
                                     {**FAST, "lp_init": False}, {**FAST, "lp_init": "pdlp"},
-                                    {**FAST, "lp_init": "simplex"}]))
+                                    {**FAST, "lp_init": "simplex"},
+                                    {**FAST, "layers": True},
+                                    {**FAST, "layers": True, "lp_init": False}]))
     return p, options
 
 
@@ -226,6 +228,9 @@ def test_empty_and_infeasible_problems_behave_like_every_method():
     ({"core_per_row": 0}, r"options\['core_per_row'\]"),
     ({"local_search": 1}, r"options\['local_search'\]"),
     ({"max_stall_restarts": -1}, r"options\['max_stall_restarts'\]"),
+    ({"layers": "yes"}, r"options\['layers'\].*'yes'"),
+    ({"layers_share": 0}, r"options\['layers_share'\]"),
+    ({"layers_share": 1.0}, r"options\['layers_share'\]"),
     ({"bogus": 1}, "has no option 'bogus'"),
 ])
 def test_bad_options_name_the_option_and_value(options, match):
@@ -419,3 +424,63 @@ def test_lp_init_option_is_checked():
         solve(random_problem(0), "lagrangian", options={"lp_init": "barrier"})
     with pytest.raises(InputError, match="lp_share"):
         solve(random_problem(0), "lagrangian", options={"lp_share": 1.5})
+
+
+# ----------------------------------------------------------------------------- layers
+
+@pytest.mark.parametrize("kind", ["unit", "integer", "real"])
+@pytest.mark.parametrize("cover", [2, 3])
+@pytest.mark.parametrize("seed", range(3))
+def test_layers_give_a_feasible_multicover_and_a_valid_bound(seed, cover, kind):
+    p = random_problem(20 + seed, n_rows=70, n_cols=45, density=0.15, cover=cover, kind=kind)
+    exact = solve(p, "highs", seed=0, time_limit=60)
+    assert exact.status is Status.OPTIMAL
+    r = solve(p, "lagrangian", seed=seed, options={**FAST, "layers": True})
+    assert check_feasible(p, r.selected).ok
+    assert r.lower_bound <= exact.objective + 1e-7 <= r.objective + 2e-7
+    lay = r.info["layers"]
+    # one layer per unit of the largest need, each a cover of what was still short
+    assert len(lay["built"]) == len(lay["layers"]) == int(p.need.max())
+    assert lay["union"] == pytest.approx(sum(lay["built"]))
+    # pruning, re-layering and the local search only ever lower the cost
+    assert lay["cost"] <= lay["union"] + 1e-9
+    assert sum(lay["layers"]) <= lay["union"] + 1e-9
+    assert r.objective <= lay["cost"] + 1e-9
+
+
+@pytest.mark.parametrize("cover", [2, 3])
+def test_the_first_layers_dual_bounds_the_multicover_by_b_times_the_cover_lp(cover):
+    # every row needs `cover` (windows of 6 columns): L_b(u_1) >= b * LP_1, and <= LP_b
+    p = interval_problem(n_cols=40, width=6, cover=cover)
+    assert np.all(p.need == cover)
+    a = -p.matrix.astype(float)
+    lp1 = scipy.optimize.linprog(p.costs, A_ub=a, b_ub=-np.ones(p.n_rows), bounds=(0, 1),
+                                 method="highs").fun
+    lpb = scipy.optimize.linprog(p.costs, A_ub=a, b_ub=-p.need, bounds=(0, 1),
+                                 method="highs").fun
+    r = solve(p, "lagrangian", seed=0, options={**FAST, "layers": True})
+    assert cover * lp1 - 1e-6 <= r.info["lp_init_bound"] <= lpb + 1e-7
+    assert r.info["best_bound"] >= cover * lp1 - 1e-6
+    assert check_feasible(p, r.selected).ok
+
+
+def test_layers_under_a_time_limit_stay_within_it_and_feasible():
+    p = random_problem(5, n_rows=400, n_cols=250, density=0.05, cover=3, kind="unit")
+    r = solve(p, "lagrangian", seed=0, time_limit=3.0, options={"layers": True})
+    assert check_feasible(p, r.selected).ok
+    lay = r.info["layers"]
+    assert lay["seconds"] <= 0.75 * 3.0 + 0.5
+    exact = solve(p, "highs", seed=0, time_limit=60)
+    if exact.status is Status.OPTIMAL:
+        assert r.lower_bound <= exact.objective + 1e-7
+
+
+def test_layers_only_for_multicover_and_by_default_only_for_large_problems():
+    one = random_problem(2, cover=1)
+    r = solve(one, "lagrangian", seed=0, options={**FAST, "layers": True})
+    assert "layers" not in r.info          # nothing to layer with need 1
+    small = random_problem(2, cover=3)
+    r = solve(small, "lagrangian", seed=0, time_limit=2.0)
+    assert "layers" not in r.info          # 'auto': below 2e5 nonzeros
+    r = solve(small, "lagrangian", seed=0, time_limit=2.0, options={"layers": False})
+    assert "layers" not in r.info

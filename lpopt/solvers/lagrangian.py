@@ -68,7 +68,16 @@ LAGRANGIAN_OPTIONS = {
                "(start from min c_j/|col j|); the dual's L(u) is offered as a bound",
     "lp_share": "with a time limit, the LP gets at most this share of it, in (0, 1) "
                 "(default 0.4)",
+    "layers": "multicover: first build a placement as layers, one set cover per unit of need "
+              "(each a Lagrangian search of its own, the later ones started from the first "
+              "one's multipliers), whose union covers every row its need: 'auto' (default: "
+              "with a time limit, some row needing >= 2 and nnz >= 2e5), True or False",
+    "layers_share": "with a time limit, the layers get this share of it, in (0, 1) "
+                    "(default 0.75)",
 }
+
+#: ``layers='auto'`` builds layers from this many nonzeros on.
+_LAYERS_AUTO_NNZ = 200_000
 
 #: ``lp_init='auto'`` solves the LP only up to this many nonzeros.
 _LP_AUTO_NNZ = 5_000_000
@@ -782,6 +791,11 @@ def _parse_options(options, time_limit, unit_costs):
     if not isinstance(ls, (bool, np.bool_)):
         raise InputError(f"options['local_search']: must be True or False, got {ls!r}")
     out["local_search"] = bool(ls)
+    layers = opts.get("layers", "auto")
+    if layers not in ("auto", True, False):
+        raise InputError(f"options['layers']: must be 'auto', True or False, got {layers!r}")
+    out["layers"] = layers
+    out["layers_share"] = float_option(opts, "layers_share", 0.75, 0.0, 1.0, True, True)
     return out
 
 
@@ -792,8 +806,11 @@ class _Stop(Exception):
 class _Search:
     """State of one run: full and core arrays, incumbent, bound, budgets."""
 
-    def __init__(self, problem: CoverageProblem, opts: dict, time_limit, seed):
+    def __init__(self, problem: CoverageProblem, opts: dict, time_limit, seed, u0=None,
+                 x0=None):
         self.p = problem
+        self.u0 = u0                 # starting multipliers instead of the LP dual (layers)
+        self.x0 = x0                 # and an LP primal to round with them (the first layer)
         self.o = opts
         self.rng = np.random.default_rng(seed)
         self.t0 = time.perf_counter()
@@ -829,6 +846,8 @@ class _Search:
         self.lp_s = 0.0
         self.lp_status = ""
         self.lp_bound = None
+        self.layer_info = None
+        self.target = -math.inf      # stop once the incumbent costs this or less (layers)
 
     # ---------------------------------------------------------------- budget, proof
     def _stop_value(self):
@@ -864,6 +883,9 @@ class _Search:
         self.iterations += steps
         if self.proven():
             self.stopped_by = "proof"
+            raise _Stop
+        if self.ub <= self.target:
+            self.stopped_by = "target"
             raise _Stop
         mx = self.o["max_iterations"]
         if iterations and mx is not None and self.iterations >= mx:
@@ -952,6 +974,168 @@ class _Search:
                 _local_search(rp, rcols, cp_, cr, need, costs, sel, cand, 3)
             self.offer(np.flatnonzero(sel), "LP rounding")
             self.check()
+
+    # ---------------------------------------------------------------- layers
+    def layers_wanted(self):
+        mode = self.o["layers"]
+        if mode is False or self.m == 0 or int(self.full[4].max(initial=0)) < 2:
+            return False
+        if mode is True:
+            return True
+        return self.deadline is not None and self.p.nnz >= _LAYERS_AUTO_NNZ
+
+    def _layer(self, sel, cover, cap, limit, u0, label, target=-math.inf, x0=None):
+        """A cover of the rows short of their need by the columns not in ``sel``.
+
+        Row i needs ``min(cap, need_i - cover_i)``; a Lagrangian search of its own (no
+        layers inside) started from ``u0`` restricted to the rows. Returns the picked global
+        columns (None when the search found none).
+        """
+        need, costs = self.full[4], self.full[5]
+        rows = np.flatnonzero(cover < need)
+        cols = np.flatnonzero(~sel)
+        sub = CoverageProblem(self.p.matrix[rows][:, cols],
+                              need=np.minimum(need[rows] - cover[rows], cap),
+                              costs=costs[cols], name=f"{self.p.name} {label}")
+        child = _Search(sub, dict(self.o, layers=False), limit,
+                        int(self.rng.integers(0, 2**31 - 1)),
+                        u0=None if u0 is None else u0[rows],
+                        x0=None if x0 is None else x0[cols])
+        if math.isfinite(target):
+            child.target = target + 1e-9 * max(1.0, abs(target))
+        t0 = time.perf_counter()
+        try:
+            child.run()
+        except _Stop:
+            pass
+        self.iterations += child.iterations
+        self.greedy_runs += child.greedy_runs
+        self.layer_s.append(round(time.perf_counter() - t0, 3))
+        return None if child.best is None else cols[child.best]
+
+    def layers(self):
+        """A multicover placement as a union of set covers; returns multipliers or None.
+
+        **Layers.** Layer k is a set cover of the rows still short of their need by the
+        columns not yet taken; after ``max need`` layers every row has its need (a layer
+        adds at least one column to each row still short), so the union is a placement. It
+        is pruned, improved by the local search and offered. On the 1120 m corridor at
+        n = 5 the five layers cost 144 or 145 each, where the search on the multicover
+        itself stays near 732 in 120 s: a layer is the n = 1 problem, on which the
+        weighting search finds the optimum's 144 in seconds.
+
+        **Multipliers.** Each layer is a Lagrangian search of its own, started from
+        ``u_1``, the dual of the LP of the first layer's set cover (HiGHS, by ``lp_init``),
+        restricted to its rows, instead of an LP each. ``u_1`` is also returned as the
+        multicover search's start, and ``L(u_1)`` offered as its bound: any ``u >= 0``
+        gives a bound, and when every row needs ``b``, ``L_b(u_1) >= b L_1(u_1)`` (``x``
+        feasible for the multicover makes ``x / b`` feasible for the cover), so ``u_1``
+        starts the search at the multicover's LP value whenever that is ``b`` times the
+        cover's (the corridor: 713.88 = 5 x 142.78), at the price of the smaller LP.
+
+        **Re-layering.** Then, costliest first, a layer is taken out and the rows it leaves
+        short covered again (by the columns not in the other layers, from ``u_1``); the new
+        layer is kept when it costs no more. A pass that improves nothing ends it.
+
+        **Time.** ``layers_share`` of what is left: the LP gets at most half of it, then
+        each layer an equal part of the rest, one part kept for re-layering; time a layer
+        does not use goes to the next.
+        """
+        t_start = time.perf_counter()
+        rp, rcols, cp_, cr, need, costs = self.full
+        n_layers = int(need.max())
+        end = (None if self.deadline is None
+               else t_start + self.o["layers_share"] * (self.deadline - t_start))
+
+        def left():
+            return math.inf if end is None else end - time.perf_counter()
+
+        u1 = x1 = None
+        self.layer_s = []
+        mode = self.o["lp_init"]
+        if mode is not False:
+            rows = np.flatnonzero(need > 0)
+            cover_lp = CoverageProblem(self.p.matrix[rows], need=np.ones(rows.size, np.int64),
+                                       costs=costs, name=f"{self.p.name} layer LP")
+            lp = lp_relaxation(cover_lp, "ipm" if mode == "auto" else mode,
+                               time_limit=None if end is None else 0.5 * left())
+            self.lp_s, self.lp_status = lp.seconds, lp.status
+            x1 = lp.x
+            if lp.u is not None:
+                u1 = np.zeros(self.m)
+                u1[rows] = lp.u
+                self.lp_bound = self._full_value(u1)
+                self.offer_bound(self.lp_bound, u1)
+        sel = np.zeros(self.n, dtype=np.bool_)
+        cover = np.zeros(self.m, dtype=np.int64)
+        members = []
+        for k in range(n_layers):
+            if not np.any(cover < need):
+                break
+            limit = None if end is None else left() / (n_layers - k + 1)
+            if limit is not None and limit <= 0.05:
+                return u1
+            picked = self._layer(sel, cover, 1, limit, u1, f"layer {k + 1}",
+                                 x0=x1 if k == 0 and u1 is not None else None)
+            if picked is None:
+                return u1
+            sel[picked] = True
+            for j in picked:
+                cover[cr[cp_[j]:cp_[j + 1]]] += 1
+            members.append(picked)
+        if np.any(cover < need):
+            return u1
+        union = float(costs[sel].sum())
+        built = [float(costs[c].sum()) for c in members]
+        order = np.flatnonzero(sel)
+        order = order[np.lexsort((-order, -costs[order]))]
+        prune_kernel(rp, rcols, cp_, cr, need, sel, order)
+        members = [c[sel[c]] for c in members]
+        self.offer(np.flatnonzero(sel), "layers")
+        # re-layering, costliest layer first, while a pass improves the union
+        n_relayers = 0
+        improved = True
+        while improved and left() > 0.05:
+            improved = False
+            for k in np.argsort([-float(costs[c].sum()) for c in members], kind="stable"):
+                if left() <= 0.05:
+                    break
+                old = members[k]
+                rest = sel.copy()
+                rest[old] = False
+                cover = np.zeros(self.m, dtype=np.int64)
+                for j in np.flatnonzero(rest):
+                    cover[cr[cp_[j]:cp_[j + 1]]] += 1
+                limit = None if end is None else left() / 2 + 0.05
+                best = min(float(costs[c].sum()) for c in members)
+                picked = self._layer(rest, cover, n_layers, limit, u1, f"re-layer {k + 1}",
+                                     min(best, float(costs[old].sum()) - 1.0)
+                                     if self.integral else -math.inf)
+                n_relayers += 1
+                if picked is None or costs[picked].sum() > costs[old].sum():
+                    continue
+                if costs[picked].sum() < costs[old].sum() - 1e-9:
+                    improved = True
+                rest[picked] = True
+                sel = rest
+                members[k] = picked
+                self.offer(np.flatnonzero(sel), "layers")
+            if end is None:
+                break
+        if self.o["local_search"]:
+            cand = np.arange(self.n)
+            if u1 is not None:
+                rc = np.empty(self.n)
+                _lagrangian_value(cp_, cr, need, costs, np.ones(self.n, np.bool_), u1, rc)
+                cand = np.argsort(rc, kind="stable")
+            _local_search(rp, rcols, cp_, cr, need, costs, sel, cand, 50)
+            self.offer(np.flatnonzero(sel), "layers")
+        self.layer_info = {"built": built, "union": union, "n_relayers": n_relayers,
+                           "layers": [float(costs[c].sum()) for c in members],
+                           "cost": float(costs[sel].sum()), "layer_s": self.layer_s,
+                           "seconds": time.perf_counter() - t_start}
+        self.check(iterations=False)
+        return u1
 
     # ---------------------------------------------------------------- core
     def build_core(self, u):
@@ -1260,10 +1444,24 @@ class _Search:
             u[i] = ratio[rcols[rp[i]:rp[i + 1]]].min()
         self.lb_u = u.copy()
         self.offer_bound(self._full_value(u) if not self.use_core else -np.inf, u)
-        u_lp = self.lp_multipliers()
-        if u_lp is not None:
-            u = u_lp
+        u_start = self.u0
+        if u_start is None and self.layers_wanted():
+            u_start = self.layers()
+        if u_start is not None:
+            u = np.array(u_start, dtype=np.float64)
+            self.offer_bound(self._full_value(u), u)
+        else:
+            u_lp = self.lp_multipliers()
+            if u_lp is not None:
+                u = u_lp
+        if self.x0 is not None:
+            self.lp_roundings(self.x0)
         self.build_core(u)
+        if u_start is not None:
+            # no LP primal to round: the greedy on the starting Lagrangian costs instead, so
+            # that the weighting search starts from it rather than from the plain greedy
+            self.heuristic_solution(u, self.full[4].copy(), np.ones(self.nc, np.bool_),
+                                    np.zeros(self.nc, np.bool_), "lagrangian greedy")
         self.check()
         # 3. CFT: three-phase on the whole problem, then refinement and restarts
         self.three_phase(np.zeros(self.nc, np.bool_), u)
@@ -1488,6 +1686,8 @@ def lagrangian(problem: CoverageProblem, *, time_limit=None, seed=None,
         "lp_init_status": search.lp_status,
         "lp_init_bound": search.lp_bound,
     }
+    if search.layer_info is not None:
+        info["layers"] = search.layer_info
     if search.best is None:
         return make_placement(problem, None, Status.ERROR, lower_bound=search.lower_bound(),
                               message="the greedy found no placement", info=info)
