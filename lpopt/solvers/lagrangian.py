@@ -1035,7 +1035,9 @@ class _Search:
 
         **Re-layering.** Then, costliest first, a layer is taken out and the rows it leaves
         short covered again (by the columns not in the other layers, from ``u_1``); the new
-        layer is kept when it costs no more. A pass that improves nothing ends it.
+        layer is kept when it costs no more. With integer costs its search stops once it
+        costs as little as the cheapest layer, or a unit less than the old one when that is
+        the cheapest; it may use all the time left. A pass that improves nothing ends it.
 
         **Time.** ``layers_share`` of what is left: the LP gets at most half of it, then
         each layer an equal part of the rest, one part kept for re-layering; time a layer
@@ -1106,7 +1108,8 @@ class _Search:
                 cover = np.zeros(self.m, dtype=np.int64)
                 for j in np.flatnonzero(rest):
                     cover[cr[cp_[j]:cp_[j + 1]]] += 1
-                limit = None if end is None else left() / 2 + 0.05
+                # all the time left: the search stops at its target, and the rest goes on
+                limit = None if end is None else left()
                 best = min(float(costs[c].sum()) for c in members)
                 picked = self._layer(rest, cover, n_layers, limit, u1, f"re-layer {k + 1}",
                                      min(best, float(costs[old].sum()) - 1.0)
@@ -1133,6 +1136,7 @@ class _Search:
         self.layer_info = {"built": built, "union": union, "n_relayers": n_relayers,
                            "layers": [float(costs[c].sum()) for c in members],
                            "cost": float(costs[sel].sum()), "layer_s": self.layer_s,
+                           "lp_s": self.lp_s, "lp_bound": self.lp_bound,
                            "seconds": time.perf_counter() - t_start}
         self.check(iterations=False)
         return u1
@@ -1447,6 +1451,13 @@ class _Search:
         u_start = self.u0
         if u_start is None and self.layers_wanted():
             u_start = self.layers()
+            live = need[need > 0]
+            if u_start is not None and live.min() != live.max():
+                # L_b(u_1) >= b L_1 holds only when every row needs the same b: with
+                # mixed needs the multicover's own LP dual may bound (and start) better
+                u_lp = self.lp_multipliers()
+                if u_lp is not None and self._full_value(u_lp) > self._full_value(u_start):
+                    u_start = u_lp
         if u_start is not None:
             u = np.array(u_start, dtype=np.float64)
             self.offer_bound(self._full_value(u), u)
