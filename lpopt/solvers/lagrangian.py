@@ -1451,10 +1451,12 @@ class _Search:
         u_start = self.u0
         if u_start is None and self.layers_wanted():
             u_start = self.layers()
-            live = need[need > 0]
-            if u_start is not None and live.min() != live.max():
-                # L_b(u_1) >= b L_1 holds only when every row needs the same b: with
-                # mixed needs the multicover's own LP dual may bound (and start) better
+            t_cover = self.lp_s
+            if u_start is not None and (self.deadline is None or self.o["lp_share"] * (
+                    self.deadline - time.perf_counter()) >= t_cover):
+                # L(u_1) can be well below the multicover's LP (the office at n = 5: 376
+                # against 386, every row needing 5): its own LP dual, when there is time
+                # for an LP as large as the cover's, may bound (and start) better
                 u_lp = self.lp_multipliers()
                 if u_lp is not None and self._full_value(u_lp) > self._full_value(u_start):
                     u_start = u_lp
