@@ -843,6 +843,7 @@ class _Search:
         # equal costs: the weighting search works on the whole problem (see weighting())
         self.wls_full = bool(self.n and np.all(problem.costs == problem.costs[0]))
         self.core_cols = None
+        self.core = None             # the core's arrays, from build_core
         self.lp_s = 0.0
         self.lp_status = ""
         self.lp_bound = None
@@ -1678,7 +1679,9 @@ def lagrangian(problem: CoverageProblem, *, time_limit=None, seed=None,
             search.stopped_by = "done"
     except _Stop:
         pass
-    if search.stopped_by in ("iterations", "stall", "done") and search.best is not None:
+    # (with layers the iteration limit can end the run before the core exists)
+    if search.stopped_by in ("iterations", "stall", "done") and search.best is not None \
+            and search.core is not None:
         try:   # the weighting steps still due for the iterations done
             search.weighting()
         except _Stop:
