@@ -15,7 +15,7 @@ defaults of ``[placement] xi_m`` and ``[rgbd] far_m`` from, for every scenario.
 
 Usage::
 
-    python experiments/calibrate.py [--write]
+    python experiments/calibrate.py [--write] [--xi XI] [--refine 5]
 """
 
 from __future__ import annotations
@@ -133,7 +133,12 @@ def main(argv=None) -> int:
     ap.add_argument("--write", action="store_true", help="store the values in the built-ins")
     ap.add_argument("--xi", type=float, default=None,
                     help="skip step 1 and use this xi_m (a value step 1 printed before)")
+    ap.add_argument("--refine", type=int, default=5,
+                    help="the fine scan is this many times finer than the grid (default 5: "
+                         "xi_m in steps of 0.004 m, far_m of 0.05 m)")
     args = ap.parse_args(argv)
+    if args.refine < 1:
+        ap.error(f"--refine: must be an integer >= 1, got {args.refine}")
 
     def log(msg):
         print(msg, file=sys.stderr, flush=True)
@@ -149,7 +154,7 @@ def main(argv=None) -> int:
     no = with_sensors(base, False)
     if args.xi is None:
         xi, a, b, got = calibrate(lambda x: greedy_count(no.replace(placement={"xi_m": x}), env),
-                                  target["no_rgbd"], 0.30, 0.60, 0.02, log)
+                                  target["no_rgbd"], 0.30, 0.60, 0.02, log, args.refine)
         xi = round(xi, 4)
     else:
         xi = a = b = args.xi
@@ -160,7 +165,7 @@ def main(argv=None) -> int:
     yes = with_sensors(base, True).replace(placement={"xi_m": xi})
     lo_far = float(yes.rgbd.near_m) + 0.5
     far, a2, b2, got2 = calibrate(lambda f: greedy_count(yes.replace(rgbd={"far_m": f}), env),
-                                  target["rgbd"], lo_far, 6.0, 0.25, log)
+                                  target["rgbd"], lo_far, 6.0, 0.25, log, args.refine)
     far = round(far, 3)
     log(f"  greedy = {got2} for far_m in [{a2:.3f}, {b2:.3f}] -> far_m = {far}")
 

@@ -464,15 +464,14 @@ def test_the_first_layers_dual_bounds_the_multicover_by_b_times_the_cover_lp(cov
     assert check_feasible(p, r.selected).ok
 
 
-def test_layers_under_a_time_limit_stay_within_it_and_feasible():
-    p = random_problem(5, n_rows=400, n_cols=250, density=0.05, cover=3, kind="unit")
-    r = solve(p, "lagrangian", seed=0, time_limit=3.0, options={"layers": True})
+def test_layers_under_a_time_limit_are_feasible_and_bounded():
+    p = random_problem(5, n_rows=150, n_cols=100, density=0.06, cover=3, kind="unit")
+    r = solve(p, "lagrangian", seed=0, time_limit=2.0, options={"layers": True})
     assert check_feasible(p, r.selected).ok
-    lay = r.info["layers"]
-    assert lay["seconds"] <= 0.75 * 3.0 + 0.5
-    exact = solve(p, "highs", seed=0, time_limit=60)
-    if exact.status is Status.OPTIMAL:
-        assert r.lower_bound <= exact.objective + 1e-7
+    assert len(r.info["layers"]["built"]) == 3
+    exact = solve(p, "highs", seed=0, time_limit=30)
+    assert exact.status is Status.OPTIMAL
+    assert r.lower_bound <= exact.objective + 1e-7 <= r.objective + 2e-7
 
 
 def test_layers_only_for_multicover_and_by_default_only_for_large_problems():

@@ -849,6 +849,7 @@ class _Search:
         self.lp_bound = None
         self.layer_info = None
         self.target = -math.inf      # stop once the incumbent costs this or less (layers)
+        self.layer_s = []            # seconds of each layer's search
 
     # ---------------------------------------------------------------- budget, proof
     def _stop_value(self):
@@ -1054,8 +1055,9 @@ class _Search:
             return math.inf if end is None else end - time.perf_counter()
 
         u1 = x1 = None
-        self.layer_s = []
         mode = self.o["lp_init"]
+        if mode == "auto" and (self.p.nnz > _LP_AUTO_NNZ or self.use_core):
+            mode = False     # as lp_multipliers: no LP where the CFT start is the better one
         if mode is not False:
             rows = np.flatnonzero(need > 0)
             cover_lp = CoverageProblem(self.p.matrix[rows], need=np.ones(rows.size, np.int64),
