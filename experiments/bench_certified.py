@@ -146,6 +146,11 @@ def table(rows) -> str:
     met = [r for r in ok if r["status"] == "OPTIMAL" or (r["certified_gap_pct"] is not None
                                                          and r["certified_gap_pct"] <= 1.0 + 1e-9)]
     lines.append(f"certified gap <= 1% within 120 s: {len(met)}/{len(ok)} solves")
+    # per cell (instance, n, sensors) the best certified answer of any method, as the
+    # tables report it
+    cells = {(r["instance"], r["cover_n"], r["sensors"]) for r in ok}
+    good = {(r["instance"], r["cover_n"], r["sensors"]) for r in met}
+    lines.append(f"best certified gap <= 1% within 120 s: {len(good)}/{len(cells)} cells")
     return "\n".join(lines)
 
 
