@@ -986,18 +986,20 @@ class _Search:
             return True
         return self.deadline is not None and self.p.nnz >= _LAYERS_AUTO_NNZ
 
-    def _layer(self, sel, cover, cap, limit, u0, label, target=-math.inf, x0=None):
+    def _layer(self, sel, cap, limit, u0, label, target=-math.inf, x0=None):
         """A cover of the rows short of their need by the columns not in ``sel``.
 
-        Row i needs ``min(cap, need_i - cover_i)``; a Lagrangian search of its own (no
-        layers inside) started from ``u0`` restricted to the rows. Returns the picked global
-        columns (None when the search found none).
+        Row i needs ``min(cap, resid_i)``, ``resid`` its need left after ``sel``
+        (:func:`_fixed_cover`); a Lagrangian search of its own (no layers inside) started
+        from ``u0`` restricted to the rows. Returns the picked global columns (None when the
+        search found none).
         """
-        need, costs = self.full[4], self.full[5]
-        rows = np.flatnonzero(cover < need)
+        _, _, cp_, cr, need, costs = self.full
+        resid = _fixed_cover(cp_, cr, need, sel)
+        rows = np.flatnonzero(resid > 0)
         cols = np.flatnonzero(~sel)
         sub = CoverageProblem(self.p.matrix[rows][:, cols],
-                              need=np.minimum(need[rows] - cover[rows], cap),
+                              need=np.minimum(resid[rows], cap),
                               costs=costs[cols], name=f"{self.p.name} {label}")
         child = _Search(sub, dict(self.o, layers=False), limit,
                         int(self.rng.integers(0, 2**31 - 1)),
@@ -1072,23 +1074,20 @@ class _Search:
                 self.lp_bound = self._full_value(u1)
                 self.offer_bound(self.lp_bound, u1)
         sel = np.zeros(self.n, dtype=np.bool_)
-        cover = np.zeros(self.m, dtype=np.int64)
         members = []
         for k in range(n_layers):
-            if not np.any(cover < need):
+            if not np.any(_fixed_cover(cp_, cr, need, sel)):
                 break
             limit = None if end is None else left() / (n_layers - k + 1)
             if limit is not None and limit <= 0.05:
                 return u1
-            picked = self._layer(sel, cover, 1, limit, u1, f"layer {k + 1}",
+            picked = self._layer(sel, 1, limit, u1, f"layer {k + 1}",
                                  x0=x1 if k == 0 and u1 is not None else None)
             if picked is None:
                 return u1
             sel[picked] = True
-            for j in picked:
-                cover[cr[cp_[j]:cp_[j + 1]]] += 1
             members.append(picked)
-        if np.any(cover < need):
+        if np.any(_fixed_cover(cp_, cr, need, sel)):
             return u1
         union = float(costs[sel].sum())
         built = [float(costs[c].sum()) for c in members]
@@ -1108,13 +1107,10 @@ class _Search:
                 old = members[k]
                 rest = sel.copy()
                 rest[old] = False
-                cover = np.zeros(self.m, dtype=np.int64)
-                for j in np.flatnonzero(rest):
-                    cover[cr[cp_[j]:cp_[j + 1]]] += 1
                 # all the time left: the search stops at its target, and the rest goes on
                 limit = None if end is None else left()
                 best = min(float(costs[c].sum()) for c in members)
-                picked = self._layer(rest, cover, n_layers, limit, u1, f"re-layer {k + 1}",
+                picked = self._layer(rest, n_layers, limit, u1, f"re-layer {k + 1}",
                                      min(best, float(costs[old].sum()) - 1.0)
                                      if self.integral else -math.inf)
                 n_relayers += 1
@@ -1452,20 +1448,21 @@ class _Search:
         self.lb_u = u.copy()
         self.offer_bound(self._full_value(u) if not self.use_core else -np.inf, u)
         u_start = self.u0
-        if u_start is None and self.layers_wanted():
-            u_start = self.layers()
-            t_cover = self.lp_s
+        if u_start is not None:
+            self.offer_bound(self._full_value(u_start), u_start)
+        elif self.layers_wanted():
+            u_start = self.layers()        # offers L(u_1) as lp_bound
             if u_start is not None and (self.deadline is None or self.o["lp_share"] * (
-                    self.deadline - time.perf_counter()) >= t_cover):
+                    self.deadline - time.perf_counter()) >= self.lp_s):
                 # L(u_1) can be well below the multicover's LP (the office at n = 5: 376
                 # against 386, every row needing 5): its own LP dual, when there is time
                 # for an LP as large as the cover's, may bound (and start) better
-                u_lp = self.lp_multipliers()
-                if u_lp is not None and self._full_value(u_lp) > self._full_value(u_start):
+                l_cover = self.lp_bound
+                u_lp = self.lp_multipliers()   # offers its L(u) as lp_bound
+                if u_lp is not None and self.lp_bound is not None and self.lp_bound > l_cover:
                     u_start = u_lp
         if u_start is not None:
             u = np.array(u_start, dtype=np.float64)
-            self.offer_bound(self._full_value(u), u)
         else:
             u_lp = self.lp_multipliers()
             if u_lp is not None:
