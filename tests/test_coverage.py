@@ -42,6 +42,12 @@ def _same_clauses(scenario, trajs):
     return n_clauses
 
 
+def _opening(traj, k):
+    """The first ``k`` poses of ``traj``."""
+    return dataclasses.replace(traj, xy=traj.xy[:k], theta=traj.theta[:k], v=traj.v[:k],
+                               omega=traj.omega[:k])
+
+
 @pytest.mark.parametrize("rgbd", [False, True])
 def test_compiled_equals_reference_on_corridor(short_corridor, rgbd):
     scen = with_sensors(short_corridor, rgbd)
@@ -57,10 +63,14 @@ def test_compiled_equals_reference_on_corridor(short_corridor, rgbd):
 def test_compiled_equals_reference_on_willow(rgbd):
     # with RGB-D, Willow's walls keep f(P) below the built-in xi on every path: test just
     # above f(P_reset) = 0.067 m, where clauses appear
+    # The naive reference costs about 25 s per Willow path, so the test takes the opening
+    # poses of the second path: 600 of its 767 without RGB-D (155 clauses; dead reckoning
+    # reaches xi only after about 23 m), 400 with (84 clauses).
     scen = with_sensors(load_scenario("willow"), rgbd)
     if rgbd:
         scen = scen.replace(placement={"xi_m": 0.07})
-    n = _same_clauses(scen, lambda env: env.trajectories[:3])
+    k = 400 if rgbd else 600
+    n = _same_clauses(scen, lambda env: [_opening(env.trajectories[1], k)])
     assert n > 0
 
 

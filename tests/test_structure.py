@@ -9,7 +9,6 @@ from __future__ import annotations
 import ast
 import subprocess
 import sys
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -152,15 +151,44 @@ def test_function_local_imports_are_few_and_for_heavy_optional_dependencies():
         assert commented, f"{mod}:{line}: a local import needs a comment saying why"
 
 
-def _import_alone(mod: str) -> tuple[str, int, str]:
-    r = subprocess.run([sys.executable, "-c", f"import {mod}"], capture_output=True, text=True)
-    return mod, r.returncode, r.stderr[-2000:]
+#: Imports the third-party packages once, then forks a child per module given, which imports
+#: that module into an interpreter holding no module of lpopt. A fresh interpreter per
+#: module costs 0.5-2 s of third-party imports each time; the fork finds the same import
+#: circles and missing names.
+_FORK_IMPORTS = r"""
+import importlib, os, sys, traceback
+for dep in ("numpy", "scipy.sparse", "scipy.optimize", "scipy.spatial", "pandas", "shapely",
+            "numba", "cvxpy", "highspy", "matplotlib.pyplot", "click", "tqdm", "yaml",
+            "distributed"):
+    try:
+        importlib.import_module(dep)
+    except ImportError:
+        pass
+assert not [m for m in sys.modules if m == "lpopt" or m.startswith("lpopt.")]
+sys.stdout.flush(); sys.stderr.flush()
+for mod in sys.argv[1:]:
+    pid = os.fork()
+    if pid == 0:
+        code = 0
+        try:
+            importlib.import_module(mod)
+        except BaseException:
+            print(f"--- {mod}", file=sys.stderr)
+            traceback.print_exc()
+            code = 1
+        sys.stderr.flush()
+        os._exit(code)
+    _, status = os.waitpid(pid, 0)
+    if status != 0:
+        print(mod)
+"""
 
 
 @pytest.mark.slow
 def test_every_module_imports_in_a_fresh_interpreter():
     mods = [m for m in MODULES if not m.endswith("__main__")]
-    with ThreadPoolExecutor(max_workers=4) as pool:
-        results = list(pool.map(_import_alone, mods))
-    failed = [(m, err) for m, rc, err in results if rc != 0]
-    assert not failed, failed[0]
+    r = subprocess.run([sys.executable, "-c", _FORK_IMPORTS, *mods], capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    failed = r.stdout.split()
+    assert not failed, (failed, r.stderr[-3000:])
