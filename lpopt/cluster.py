@@ -86,7 +86,10 @@ def dask_client(scheduler: str, *, workers: int = 1) -> Iterator:
         if scheduler == LOCAL:
             cluster = distributed.LocalCluster(
                 n_workers=int(workers), threads_per_worker=1, processes=True,
-                dashboard_address=None,
+                # No dashboard. The scheduler's HTTP server (health and metrics routes)
+                # starts anyway, and with dashboard_address=None it takes port 8787
+                # (dask/distributed#8136), so two runs at once collide: ":0" takes a free port.
+                dashboard_address=":0", scheduler_kwargs={"dashboard": False},
                 # a task's error reaches the client as its exception; what the scheduler
                 # and workers log besides (comms cut by an interrupt, heartbeats to a
                 # scheduler that is going) would print tracebacks that are not results

@@ -226,6 +226,17 @@ def test_a_two_worker_dask_local_cluster_gives_the_same_npz(engines_npz, office)
     _assert_same_npz(dask, one)
 
 
+def test_a_local_cluster_binds_no_fixed_port():
+    # With dashboard_address=None the scheduler's HTTP server takes port 8787
+    # (dask/distributed#8136): two runs at once, or a user's own cluster, would collide.
+    pytest.importorskip("distributed")
+    from lpopt.cluster import dask_client
+
+    with dask_client("local", workers=1) as a, dask_client("local", workers=1) as b:
+        ports = [c.cluster.scheduler.http_server.port for c in (a, b)]
+        assert 8787 not in ports and ports[0] != ports[1]
+
+
 def test_bad_scheduler_is_one_clear_error(office, monkeypatch):
     with pytest.raises(InputError, match="scheduler"):
         build_coverage(office, scheduler="nonsense", show_progress=False)

@@ -32,7 +32,8 @@ SCENARIO = _proc.corridor_toml("corridor200", count=200, rgbd=True)
 @pytest.fixture(scope="module")
 def cluster():
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cl, distributed.Client(cl) as c:
+                                  dashboard_address=":0",
+                                  scheduler_kwargs={"dashboard": False}) as cl, distributed.Client(cl) as c:
         yield cl, c
 
 
