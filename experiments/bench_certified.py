@@ -48,6 +48,7 @@ from lpopt.problem_io import load_problem
 from lpopt.provenance import code_version, write_meta
 from lpopt.reduce import reduce_problem
 from lpopt.solvers import solve
+from lpopt.solvers.lagrangian import warm_up
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_OUT = HERE.parent / "results" / "certified.csv"
@@ -183,6 +184,11 @@ def main(argv=None) -> int:
                 if (row["instance"], row["sensors"], row["cover_n"], row["method"],
                         row["time_limit_s"]) not in redo:
                     rows.append(row)
+    # numba compiles the Lagrangian kernels at their first call in an environment (about
+    # 33 s from an empty cache, inside the time limit): compile them before any clock runs
+    t0 = time.perf_counter()
+    warm_up()
+    print(f"kernels compiled or loaded in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
     loaded = {}
     for name, sensors, n, method, limit in runs:
         key = (name, sensors)

@@ -27,9 +27,15 @@ __all__ = ["CoverageProblem", "FeasibilityReport", "check_feasible"]
 logger = logging.getLogger(__name__)
 
 def readonly(arr: np.ndarray) -> np.ndarray:
-    arr = np.ascontiguousarray(arr)
-    arr.flags.writeable = False
-    return arr
+    """A read-only view of ``arr`` (contiguous); ``arr`` itself stays as it was.
+
+    Setting the flag on ``arr`` itself froze whoever else held it: ``CoverageProblem(m,
+    costs=c)`` made ``c`` read-only, the solvers' own cost arrays among them when they
+    built a sub-problem from them.
+    """
+    view = np.ascontiguousarray(arr).view()
+    view.flags.writeable = False
+    return view
 
 
 def _as_csr_01(matrix, name: str) -> sp.csr_matrix:
@@ -73,8 +79,8 @@ def _as_csr_01(matrix, name: str) -> sp.csr_matrix:
 
 
 def _as_vector(values, length: int, name: str, *, integer: bool) -> np.ndarray:
-    try:
-        arr = np.asarray(values, dtype=float)
+    try:   # a copy: the problem must not change when the caller's array does
+        arr = np.array(values, dtype=float)
     except (TypeError, ValueError) as exc:
         raise InputError(f"{name}: must be a 1-D array of numbers, got {values!r:.80}") from exc
     if arr.ndim == 0:

@@ -483,3 +483,58 @@ def test_layers_only_for_multicover_and_by_default_only_for_large_problems():
     assert "layers" not in r.info          # 'auto': below 2e5 nonzeros
     r = solve(small, "lagrangian", seed=0, time_limit=2.0, options={"layers": False})
     assert "layers" not in r.info
+
+
+_WARM_UP_CHECK = r"""
+import importlib, json, sys
+import numpy as np
+from lpopt import _lazy
+from lpopt.problem import CoverageProblem, check_feasible
+from lpopt.solvers import solve
+
+lag = importlib.import_module("lpopt.solvers.lagrangian")
+mods = [lag, importlib.import_module("lpopt.solvers.greedy")]
+
+
+def signatures():
+    return {f"{m.__name__}.{k}": sorted(map(str, v.signatures)) for m in mods
+            for k, v in vars(m).items() if hasattr(v, "signatures") and hasattr(v, "py_func")}
+
+
+def problem(seed, n_rows, n_cols, density, kind):
+    rng = np.random.default_rng(seed)
+    dense = (rng.random((n_rows, n_cols)) < density).astype(int)
+    dense[np.arange(n_rows), rng.integers(0, n_cols, n_rows)] = 1
+    costs = None if kind == "unit" else rng.integers(1, 30, n_cols)
+    return CoverageProblem(dense, None, costs).with_cover(2)[0]
+
+
+_lazy.compile_kernels()
+lag.warm_up()
+before = signatures()
+for p in (problem(7, 3000, 2500, 0.004, "unit"), problem(8, 200, 4000, 0.03, "integer")):
+    assert p.nnz >= lag._WARM_NNZ, p.nnz
+    r = solve(p, "lagrangian", seed=0, time_limit=1.5, options={"layers": True})
+    assert check_feasible(p, r.selected).ok and "layers" in r.info
+print(json.dumps({"before": before, "after": signatures()}))
+"""
+
+
+def test_the_warm_up_compiles_every_kernel_a_time_limited_run_calls():
+    # in a fresh interpreter, so that no other test has compiled a kernel already
+    import json
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", _WARM_UP_CHECK], capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    before, after = out["before"], out["after"]
+    compiled = [k for k, v in before.items() if v]
+    # the kernels of layers, the subgradient, the greedy, local and weighting search, core
+    for name in ("_fixed_cover", "_subgradient_steps", "_greedy_lagrangian_scan",
+                 "_local_search", "_weighting_search", "_row_best"):
+        assert f"lpopt.solvers.lagrangian.{name}" in compiled, name
+    new = {k: sorted(set(v) - set(before.get(k, []))) for k, v in after.items()}
+    assert not {k: v for k, v in new.items() if v}

@@ -54,6 +54,16 @@ def test_sparse_input_is_copied_not_aliased():
     assert np.array_equal(m.indices, before)
 
 
+def test_vectors_are_copied_and_the_callers_arrays_stay_writable():
+    # CoverageProblem once set the read-only flag on the caller's own cost array
+    costs, need = np.array([1.0, 2.0, 3.0]), np.array([1, 2], dtype=np.int64)
+    p = CoverageProblem(np.array([[1, 0, 1], [0, 1, 1]]), need=need, costs=costs)
+    costs[0], need[0] = 9.0, 0          # the caller's arrays are still theirs
+    assert p.costs.tolist() == [1.0, 2.0, 3.0] and p.need.tolist() == [1, 2]
+    with pytest.raises(ValueError):
+        p.costs[0] = 5.0
+
+
 def test_empty_problems():
     for shape in [(0, 0), (0, 4), (3, 0)]:
         p = CoverageProblem(sp.csr_matrix(shape), need=np.zeros(shape[0], int))

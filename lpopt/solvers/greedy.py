@@ -188,11 +188,16 @@ def prune_kernel(row_ptr, row_cols, col_ptr, col_rows, need, selected, order):
 
 
 def kernel_arrays(problem: CoverageProblem):
-    """(row_ptr, row_cols, col_ptr, col_rows, need, costs) as contiguous int64/float64."""
+    """(row_ptr, row_cols, col_ptr, col_rows, need, costs) as contiguous int64/float64.
+
+    Writable copies, like the arrays the solvers derive from them: numba types a read-only
+    array apart from a writable one, so the problem's read-only ``need`` and ``costs``
+    would make a kernel compile twice over (once per mix of the two).
+    """
     csc = problem.csc
     return (problem.matrix.indptr.astype(np.int64), problem.matrix.indices.astype(np.int64),
             csc.indptr.astype(np.int64), csc.indices.astype(np.int64),
-            np.asarray(problem.need, dtype=np.int64), np.asarray(problem.costs, dtype=np.float64))
+            np.array(problem.need, dtype=np.int64), np.array(problem.costs, dtype=np.float64))
 
 
 

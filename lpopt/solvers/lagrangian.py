@@ -32,7 +32,7 @@ from .result import (
     proven_by_bound,
 )
 
-__all__ = ["lagrangian", "LAGRANGIAN_OPTIONS", "lagrangian_bound"]
+__all__ = ["lagrangian", "LAGRANGIAN_OPTIONS", "lagrangian_bound", "warm_up"]
 
 logger = logging.getLogger(__name__)
 
@@ -1541,6 +1541,53 @@ def covers_all_arrays(arrays, mask) -> bool:
 
 # =========================================================================== method
 
+#: A time-limited run from this many nonzeros on first compiles its kernels (:func:`warm_up`).
+_WARM_NNZ = 20_000
+_WARMED = False
+
+
+def warm_up() -> None:
+    """Compile the kernels of a time-limited run (or load them from numba's disk cache).
+
+    :func:`lagrangian` calls it, once per process, before a time-limited run on 2e4
+    nonzeros or more; a benchmark calls it before its clock starts.
+
+    numba compiles a kernel at its first call in an environment: 33 s for these kernels
+    from an empty cache (2 cores). Inside a run that time came out of whichever phase
+    called a kernel first: on the 1120 m corridor at n = 5 (120 s), after an edit of this
+    module, the first layer lost its search to compilation and the placement was 732
+    instead of 720. Two small runs without a time limit, one with equal costs and no core
+    (the greedy's heap: over 8000 columns) and one with unequal costs on a core, both
+    with layers, and the two greedies on Lagrangian costs called directly, give every
+    kernel the argument types of a large run; the large run's phases then share what is
+    left (720 after that edit). From a wholly empty cache the 33 s still leave the layers
+    too little of 120 s (5.9 s each) and the corridor stays at 732. From numba's cache
+    the warm-up takes about 0.7 s, mostly loading the kernels, which the run would do
+    anyway.
+    """
+    global _WARMED
+    if _WARMED:
+        return
+    rng = np.random.default_rng(0)
+    for m, n, unit in ((1000, 9000, True), (100, 1200, False)):
+        first = np.arange(n) % m
+        rows = np.concatenate([first, (first + rng.integers(1, m, n)) % m])
+        cols = np.concatenate([np.arange(n), np.arange(n)])
+        matrix = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(m, n))
+        costs = np.ones(n) if unit else rng.integers(1, 4, n).astype(float)
+        need = np.where(np.arange(m) % 2 == 0, 2, 1)
+        problem = CoverageProblem(matrix, need=need, costs=costs, name="warm-up")
+        lagrangian(problem, seed=0, options={"layers": True, "lp_init": False,
+                                             "max_iterations": 60, "max_stall_restarts": 0})
+    # these instances are proven before a heuristic phase: the greedy on Lagrangian costs
+    # (by scan and by heap) directly
+    rp, rcols, cp_, cr, need, costs = kernel_arrays(problem)
+    for kernel in (_greedy_lagrangian_scan, _greedy_lagrangian):
+        kernel(rp, rcols, cp_, cr, need.copy(), costs, np.ones(problem.n_cols, np.bool_),
+               np.zeros(problem.n_rows), np.zeros(problem.n_cols, np.bool_))
+    _WARMED = True
+
+
 def lagrangian(problem: CoverageProblem, *, time_limit=None, seed=None,
                options=None) -> Placement:
     """Lagrangian-relaxation heuristic with a certified bound (CFT 1999, Beasley 1990).
@@ -1654,8 +1701,10 @@ def lagrangian(problem: CoverageProblem, *, time_limit=None, seed=None,
     pass O(sum over candidates k of their critical rows' covers x column sizes); a
     weighting-search step O(sum of the column sizes of one short row's columns + |S| +
     the covers of the flipped columns' rows). Memory O(nnz).
-    The first call in a fresh environment compiles the kernels (numba, cached on disk
-    afterwards), and that time counts against ``time_limit``.
+    A time-limited run on 2e4 nonzeros or more first compiles the kernels on two small
+    instances (:func:`warm_up`; 33 s in a fresh environment, cached on disk by numba
+    afterwards and then loaded in about 0.7 s), so that no phase loses its share of the
+    time to compilation. That time counts against ``time_limit``.
 
     References
     ----------
@@ -1671,6 +1720,10 @@ def lagrangian(problem: CoverageProblem, *, time_limit=None, seed=None,
     """
     costs = problem.costs
     opts = _parse_options(options, time_limit, bool(costs.size and np.all(costs == costs[0])))
+    if time_limit is not None and problem.nnz >= _WARM_NNZ and not _WARMED:
+        t_call = time.perf_counter()
+        warm_up()
+        time_limit = max(0.0, float(time_limit) - (time.perf_counter() - t_call))
     search = _Search(problem, opts, time_limit, seed)
     try:
         search.run()
