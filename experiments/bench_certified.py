@@ -20,8 +20,13 @@ corridor, n = 1, no RGB-D, at that limit (the "proven optimum within 10 minutes"
 ``highs`` after a Lagrangian stage of 10 % of the limit, with block-sum probing
 (:mod:`lpopt.solvers.probe`) given 90 % of the rest.
 Prints a table (instance, n, sensors, method, count, bound, certified gap, time) and
-writes ``results/certified.csv`` with a ``.meta.json``. Every placement is mapped back to
-the original problem and re-checked by :func:`lpopt.problem.check_feasible`.
+writes ``results/certified.csv`` with a ``.meta.json``. A run keeps the CSV's rows that it
+does not redo; the sidecar describes every row the CSV holds (instances, cover factors,
+methods, limits) and lists, in ``runs``, each run whose rows are still there with its
+arguments and code version (each row's ``code`` column names it too). The kernels are
+compiled before any clock starts (:func:`lpopt.solvers.lagrangian.warm_up`). Every
+placement is mapped back to the original problem and re-checked by
+:func:`lpopt.problem.check_feasible`.
 
 Usage::
 
@@ -36,6 +41,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import math
 import subprocess
 import sys
@@ -45,7 +51,7 @@ from pathlib import Path
 from lpopt._io import atomic_open
 from lpopt.problem import check_feasible
 from lpopt.problem_io import load_problem
-from lpopt.provenance import code_version, write_meta
+from lpopt.provenance import code_version, meta_path, write_meta
 from lpopt.reduce import reduce_problem
 from lpopt.solvers import solve
 from lpopt.solvers.lagrangian import warm_up
@@ -206,12 +212,32 @@ def main(argv=None) -> int:
               file=sys.stderr, flush=True)
         write_csv(rows, args.out)   # partial results survive an interrupted run
     write_csv(rows, args.out)
+    # The CSV keeps the rows of earlier runs, so the sidecar describes every row it holds
+    # (each row's `code` column names the code that produced it) and lists the runs whose
+    # rows are still in it, each with its arguments.
+    held = {(r["instance"], r["sensors"], r["cover_n"], r["method"], r["time_limit_s"])
+            for r in rows}
+    history = []
+    if meta_path(args.out).exists():
+        try:
+            history = json.loads(meta_path(args.out).read_text()).get("runs", [])
+        except (OSError, ValueError):
+            history = []
+    mine = [[name, sensors, n, m, float(limit)] for name, sensors, n, m, limit in runs]
+    history = [{**run, "rows": [k for k in run["rows"] if tuple(k) in held and k not in mine]}
+               for run in history]
+    history = [run for run in history if run["rows"]]
+    history.append({"argv": " ".join(sys.argv[1:] if argv is None else argv),
+                    "code_version": code_version(), "rows": mine})
     write_meta(args.out, scenarios={k: str(v.relative_to(HERE.parent))
-                                    for k, v in SCENARIOS.items() if k in args.instances},
-               cover=args.cover, sensors=args.sensors, methods=args.methods,
+                                    for k, v in SCENARIOS.items()
+                                    if k in {r["instance"] for r in rows}},
+               cover=sorted({r["cover_n"] for r in rows}),
+               sensors=sorted({r["sensors"] for r in rows}),
+               methods=sorted({r["method"] for r in rows}),
                method_options={k: v[1] for k, v in METHODS.items()},
-               time_limit_s=args.time_limit, prove_s=args.prove, seed=args.seed,
-               note="wall-clock times on a shared 2-core machine")
+               time_limit_s=sorted({r["time_limit_s"] for r in rows}), seed=args.seed,
+               runs=history, note="wall-clock times on a shared 2-core machine")
     print(table(rows))
     return 0 if all(not math.isnan(r["time_s"]) for r in rows) else 1
 
