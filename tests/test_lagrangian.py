@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 import scipy.optimize
@@ -487,10 +492,12 @@ def test_layers_only_for_multicover_and_by_default_only_for_large_problems():
 
 _WARM_UP_CHECK = r"""
 import importlib, json, sys
-import numpy as np
 from lpopt import _lazy
-from lpopt.problem import CoverageProblem, check_feasible
+from lpopt.problem import check_feasible
 from lpopt.solvers import solve
+
+sys.path.insert(0, sys.argv[1])
+from test_lagrangian import random_problem  # noqa: E402
 
 lag = importlib.import_module("lpopt.solvers.lagrangian")
 mods = [lag, importlib.import_module("lpopt.solvers.greedy")]
@@ -501,18 +508,11 @@ def signatures():
             for k, v in vars(m).items() if hasattr(v, "signatures") and hasattr(v, "py_func")}
 
 
-def problem(seed, n_rows, n_cols, density, kind):
-    rng = np.random.default_rng(seed)
-    dense = (rng.random((n_rows, n_cols)) < density).astype(int)
-    dense[np.arange(n_rows), rng.integers(0, n_cols, n_rows)] = 1
-    costs = None if kind == "unit" else rng.integers(1, 30, n_cols)
-    return CoverageProblem(dense, None, costs).with_cover(2)[0]
-
-
 _lazy.compile_kernels()
 lag.warm_up()
 before = signatures()
-for p in (problem(7, 3000, 2500, 0.004, "unit"), problem(8, 200, 4000, 0.03, "integer")):
+for p in (random_problem(7, 3000, 2500, 0.004, cover=2, kind="unit"),
+          random_problem(8, 200, 4000, 0.03, cover=2, kind="integer")):
     assert p.nnz >= lag._WARM_NNZ, p.nnz
     r = solve(p, "lagrangian", seed=0, time_limit=1.5, options={"layers": True})
     assert check_feasible(p, r.selected).ok and "layers" in r.info
@@ -522,12 +522,8 @@ print(json.dumps({"before": before, "after": signatures()}))
 
 def test_the_warm_up_compiles_every_kernel_a_time_limited_run_calls():
     # in a fresh interpreter, so that no other test has compiled a kernel already
-    import json
-    import subprocess
-    import sys
-
-    r = subprocess.run([sys.executable, "-c", _WARM_UP_CHECK], capture_output=True, text=True,
-                       timeout=600)
+    r = subprocess.run([sys.executable, "-c", _WARM_UP_CHECK, str(Path(__file__).parent)],
+                       capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     out = json.loads(r.stdout.strip().splitlines()[-1])
     before, after = out["before"], out["after"]
