@@ -2,13 +2,14 @@
 
 The calibration (experiments/calibrate.py) fixes xi_m on the n = 1 cell only: every xi_m of
 the run on which the seed's greedy gives the paper's 12 is equally good there. This script
-shows what the other cells do across that run (the seed's greedy and the optimum), so the
-reader sees how much of the n >= 2 agreement the choice inside the run decides. Writes
-``results/calibration_run.csv`` (+ ``.meta.json``).
+shows what the other cells do across that run and just beyond it (the seed's greedy and the
+optimum), so the reader sees how much of the n >= 2 agreement the choice inside the run
+decides; calibrate.py takes the middle of the widest stretch with one seed-greedy row.
+Writes ``results/calibration_run.csv`` (+ ``.meta.json``).
 
 Usage::
 
-    python experiments/calibration_run.py [--xi 0.396 0.400 0.404 0.408 0.412]
+    python experiments/calibration_run.py [--xi 0.392 0.393 ... 0.416]   (default: every mm)
 """
 
 from __future__ import annotations
@@ -30,7 +31,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--xi", nargs="+", type=float, default=[0.396, 0.400, 0.404, 0.408, 0.412])
+    ap.add_argument("--xi", nargs="+", type=float,
+                    default=[round(0.392 + 0.001 * i, 3) for i in range(25)],
+                    help="the xi_m values (default 0.392 to 0.416 m, every 0.001 m)")
     ap.add_argument("--out", default=str(ROOT / "results" / "calibration_run.csv"))
     args = ap.parse_args(argv)
     p = paper_counts()

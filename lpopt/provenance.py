@@ -17,9 +17,10 @@ from pathlib import Path
 
 from . import __version__
 from ._io import atomic_open
+from .config import PlacementConfig, RgbdConfig
 
-__all__ = ["code_version", "module_closure", "modules_version", "meta_dict", "write_meta",
-           "meta_path"]
+__all__ = ["code_version", "module_closure", "modules_version", "calibration", "meta_dict",
+           "write_meta", "meta_path"]
 
 PACKAGE_ROOT = Path(__file__).resolve().parent
 # Files of the package whose content can change a result: the code and the data it reads
@@ -118,9 +119,20 @@ def meta_path(path: str | os.PathLike) -> Path:
     return Path(str(path) + ".meta.json")
 
 
+def calibration() -> dict:
+    """The calibrated defaults in force (``lpopt/data/calibration.toml``): ``xi_m``, ``far_m``.
+
+    Recorded in every sidecar, so a result built from a scenario file that leaves them to
+    the defaults still says which calibration it ran.
+    """
+    return {"xi_m": PlacementConfig().xi_m, "far_m": RgbdConfig().far_m}
+
+
 def meta_dict(**info) -> dict:
-    """The provenance record: lpopt and code versions, then ``info`` (scenarios, seeds, ...)."""
-    return {"lpopt_version": __version__, "code_version": code_version(), **info}
+    """The provenance record: lpopt and code versions, the calibrated defaults, then ``info``
+    (scenarios, seeds, ...)."""
+    return {"lpopt_version": __version__, "code_version": code_version(),
+            "calibration": calibration(), **info}
 
 
 def write_meta(path: str | os.PathLike, **info) -> Path:
