@@ -21,8 +21,6 @@ from lpopt.sensors.ekf import reset_covariances, trajectory_states
 from lpopt.sensors.linearise import linearise
 from lpopt.sensors.visibility import visible_candidates
 
-SEEN = {"set_aside": 0, "decided": 0, "again": 0, "enveloped": 0}
-
 
 def _inputs(traj, setup):
     states = trajectory_states(traj)
@@ -41,7 +39,9 @@ def _inputs(traj, setup):
             np.ascontiguousarray(P0), is_start, xi * xi)
 
 
-def _check(scenario, trajs):
+def _check(scenario, trajs) -> dict:
+    """Assert the stops on ``trajs(env)``; return how many set-aside starts took each branch."""
+    seen = {"set_aside": 0, "decided": 0, "again": 0, "enveloped": 0}
     env = build_environment(scenario)
     setup = setup_from_environment(env, scenario)
     for t in trajs(env):
@@ -59,38 +59,56 @@ def _check(scenario, trajs):
                                                np.ascontiguousarray(P0[st]), xi2, True,
                                                _kernels._BOUND_TOL, near2)
         aside = dom >= 0
-        SEEN["set_aside"] += int(aside.sum())
-        SEEN["decided"] += int((aside & (plain < 0)).sum())
-        SEEN["again"] += int((aside & (plain >= 0)).sum())
+        seen["set_aside"] += int(aside.sum())
+        seen["decided"] += int((aside & (plain < 0)).sum())
+        seen["again"] += int((aside & (plain >= 0)).sum())
         # the envelope starts of violation_steps (suspend=2): slots past the real starts
         dom2 = _kernels._propagate(F, Q, ptr, H, var, st, np.ascontiguousarray(P0[st]), xi2, 2,
                                    _kernels._BOUND_TOL, near2)[1]
-        SEEN["enveloped"] += int((dom2[:len(st)] >= len(st)).sum())
+        seen["enveloped"] += int((dom2[:len(st)] >= len(st)).sum())
+    return seen
+
+
+def _corridor(rgbd, xi_m):
+    scen = with_sensors(load_scenario("corridor"), rgbd).replace(trajectories={"count": 8})
+    if xi_m is not None:
+        scen = scen.replace(placement={"xi_m": xi_m})
+    return scen, lambda env: env.trajectories[:4]
+
+
+def _willow(rgbd, xi_m):
+    scen = with_sensors(load_scenario("willow"), rgbd)
+    if xi_m is not None:
+        scen = scen.replace(placement={"xi_m": xi_m})
+    return scen, lambda env: env.trajectories[::250]
+
+
+CASES = [(build, rgbd, xi_m) for build, tight in ((_corridor, 0.09), (_willow, 0.075))
+         for xi_m in (None, tight) for rgbd in (False, True)]
 
 
 @pytest.mark.parametrize("rgbd", [False, True])
 @pytest.mark.parametrize("xi_m", [None, 0.09])
 def test_bounded_starts_keep_every_stop_on_the_corridor(rgbd, xi_m):
-    scen = with_sensors(load_scenario("corridor"), rgbd).replace(trajectories={"count": 8})
-    if xi_m is not None:
-        scen = scen.replace(placement={"xi_m": xi_m})
-    _check(scen, lambda env: env.trajectories[:4])
+    _check(*_corridor(rgbd, xi_m))
 
 
 @pytest.mark.parametrize("rgbd", [False, True])
 @pytest.mark.parametrize("xi_m", [None, 0.075])
 def test_bounded_starts_keep_every_stop_on_willow(rgbd, xi_m):
-    scen = with_sensors(load_scenario("willow"), rgbd)
-    if xi_m is not None:
-        scen = scen.replace(placement={"xi_m": xi_m})
-    _check(scen, lambda env: env.trajectories[::250])
+    _check(*_willow(rgbd, xi_m))
 
 
 def test_set_aside_starts_were_decided_on_real_paths():
-    # runs after the parametrised cases above (file order): with RGB-D most starts are
-    # decided without being propagated to the end
-    assert SEEN["decided"] > 1000, SEEN
-    assert SEEN["enveloped"] > 100, SEEN
+    # With RGB-D most starts are decided without being propagated to the end. The counts
+    # are gathered here, over every case above: under pytest-xdist the cases may run in
+    # another worker, so a count shared between tests would be empty.
+    seen = {}
+    for build, rgbd, xi_m in CASES:
+        for key, value in _check(*build(rgbd, xi_m)).items():
+            seen[key] = seen.get(key, 0) + value
+    assert seen["decided"] > 1000, seen
+    assert seen["enveloped"] > 100, seen
 
 
 def _random_spd(rng, n, scale):
