@@ -53,6 +53,31 @@ CALIBRATION = ROOT / "lpopt" / "data" / "calibration.toml"
 TABLE_COVER = tuple(range(1, 8))  # Table III's cover factors
 
 
+def grid(lo: float, hi: float, step: float) -> list[float]:
+    """The scan values from ``lo`` to ``hi`` (inclusive) every ``step``, rounded to 1e-6."""
+    return [float(x) for x in np.round(np.arange(lo, hi + step / 2, step), 6)]
+
+
+def runs(xs, value_at, keep) -> list[list[float]]:
+    """The maximal runs of consecutive ``xs`` that ``keep`` accepts and on which
+    ``value_at`` stays the same."""
+    out, cur = [], []
+    for x in xs:
+        if keep(x) and cur and value_at(x) == value_at(cur[-1]):
+            cur.append(x)
+            continue
+        if cur:
+            out.append(cur)
+        cur = [x] if keep(x) else []
+    if cur:
+        out.append(cur)
+    return out
+
+
+def row_text(row) -> str:
+    return ", ".join(str(v) for v in row)
+
+
 class GreedyCounts:
     """The seed's greedy counts of one scenario family, one clause matrix per parameter value.
 
@@ -97,22 +122,13 @@ def widest_stable_stretch(row_at, lo: float, hi: float, step: float, count: int,
         The run of consecutive scan values with the n = 1 count ``count`` that holds the
         stretch: the calibrated cell's run at the resolution ``step``.
     """
-    xs = [float(x) for x in np.round(np.arange(lo, hi + step / 2, step), 6)]
+    xs = grid(lo, hi, step)
     rows = {}
     for x in xs:
         t0 = time.perf_counter()
         rows[x] = tuple(row_at(x))
         log(f"  {x:.4f} -> greedy {list(rows[x])}  ({time.perf_counter() - t0:.1f} s)")
-    stretches, cur = [], []
-    for x in xs:
-        if rows[x][0] == count and cur and rows[cur[-1]] == rows[x]:
-            cur.append(x)
-            continue
-        if cur:
-            stretches.append(cur)
-        cur = [x] if rows[x][0] == count else []
-    if cur:
-        stretches.append(cur)
+    stretches = runs(xs, rows.get, lambda x: rows[x][0] == count)
     if not stretches:
         raise ValueError(f"no value in [{lo}, {hi}] gives the count {count} at n = 1")
     best = max(stretches, key=len)  # max keeps the first of equal lengths
@@ -150,20 +166,11 @@ def calibrate(count_at, target: int, lo: float, hi: float, step: float, log,
             log(f"  {x:.4f} -> greedy {seen[x]}  ({time.perf_counter() - t0:.1f} s)")
         return seen[x]
 
-    def runs(xs, value=target):
-        out, cur = [], []
-        for x in xs:
-            if c(x) == value:
-                cur.append(x)
-            elif cur:
-                out.append(cur)
-                cur = []
-        if cur:
-            out.append(cur)
-        return out
+    def runs_of(xs, value):
+        return runs(xs, c, lambda x: c(x) == value)
 
-    coarse = list(np.round(np.arange(lo, hi + step / 2, step), 6))
-    found = runs(coarse, target)
+    coarse = grid(lo, hi, step)
+    found = runs_of(coarse, target)
     if found:
         best = max(found, key=len)
         a, b = best[0] - step, best[-1] + step
@@ -172,15 +179,14 @@ def calibrate(count_at, target: int, lo: float, hi: float, step: float, log,
         pairs = [(x, y) for x, y in zip(coarse, coarse[1:])
                  if (c(x) - target) * (c(y) - target) < 0]
         a, b = pairs[0] if pairs else (lo, hi)
-    fine = list(np.round(np.arange(max(a, lo), min(b, hi) + step / refine / 2,
-                                   step / refine), 6))
-    found = runs(fine, target)
+    fine = grid(max(a, lo), min(b, hi), step / refine)
+    found = runs_of(fine, target)
     if not found:
         # The count jumps over the target: take the count closest to it (the smaller on a
         # tie) and its widest run over every value evaluated, and say so.
         xs = sorted(seen)
         closest = min(set(seen.values()), key=lambda v: (abs(v - target), v))
-        found = runs(xs, closest)
+        found = runs_of(xs, closest)
         jumps = [(x, y) for x, y in zip(xs, xs[1:])
                  if (seen[x] - target) * (seen[y] - target) < 0]
         where = ", ".join(f"{seen[x]} at {x:g} -> {seen[y]} at {y:g}" for x, y in jumps)
@@ -208,7 +214,7 @@ def calibrate_step(counts: GreedyCounts, name: str, target: int, grid: tuple, re
         counts.row, max(lo, a - fine), min(hi, b + fine), row_step, got, log)
     value = round(value, digits)
     log(f"  greedy = {got} on [{a:.{digits}f}, {b:.{digits}f}] every {row_step}; row "
-        f"{', '.join(map(str, row))} on [{p:.{digits}f}, {q:.{digits}f}] -> {name} = {value}")
+        f"{row_text(row)} on [{p:.{digits}f}, {q:.{digits}f}] -> {name} = {value}")
     return value, a, b, got, p, q, row
 
 
@@ -253,9 +259,6 @@ def main(argv=None) -> int:
 
     def log(msg):
         print(msg, file=sys.stderr, flush=True)
-
-    def row_text(row):
-        return ", ".join(str(v) for v in row)
 
     paper = paper_counts()
     target = {s: int(paper[(paper.table == "III") & (paper.sensors == s)
