@@ -9,7 +9,8 @@ Writes ``results/calibration_run.csv`` (+ ``.meta.json``).
 
 Usage::
 
-    python experiments/calibration_run.py [--xi 0.392 0.393 ... 0.416]   (default: every mm)
+    python experiments/calibration_run.py [--xi 0.392 0.393 ... 0.416]
+        (default: every mm from 0.392 to 0.416 m and the calibrated xi_m)
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from pathlib import Path
 import pandas as pd
 
 from lpopt._io import atomic_path
+from lpopt.config import PlacementConfig
 from lpopt.placement import coverage_for, place_on_coverage, prepare_cover
 from lpopt.provenance import write_meta
 from lpopt.scenario import build_environment, load_scenario, with_sensors
@@ -32,10 +34,14 @@ ROOT = Path(__file__).resolve().parents[1]
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--xi", nargs="+", type=float,
-                    default=[round(0.392 + 0.001 * i, 3) for i in range(25)],
-                    help="the xi_m values (default 0.392 to 0.416 m, every 0.001 m)")
+                    default=None,
+                    help="the xi_m values (default 0.392 to 0.416 m, every 0.001 m, and the "
+                         "calibrated value)")
     ap.add_argument("--out", default=str(ROOT / "results" / "calibration_run.csv"))
     args = ap.parse_args(argv)
+    if args.xi is None:
+        args.xi = sorted({round(0.392 + 0.001 * i, 3) for i in range(25)}
+                         | {PlacementConfig().xi_m})
     p = paper_counts()
     paper = p[(p.table == "III") & (p.sensors == "no_rgbd")].set_index("cover_n").landmarks
     base = with_sensors(load_scenario("corridor"), False)
