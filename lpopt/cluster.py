@@ -36,6 +36,7 @@ import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
+from ._isolate import isolate_multiprocessing
 from .errors import InputError
 
 __all__ = ["SCHEDULER_ENV", "LOCAL", "resolve_scheduler", "dask_client", "run_tasks",
@@ -82,6 +83,7 @@ def dask_client(scheduler: str, *, workers: int = 1) -> Iterator:
     """
     distributed = _distributed()
     cluster = None
+    isolate_multiprocessing()  # workers and nannies import nothing from the working folder
     try:
         if scheduler == LOCAL:
             cluster = distributed.LocalCluster(
@@ -192,8 +194,10 @@ def process_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
 
     Spawned, not forked: a worker starts from a fresh interpreter instead of a copy of the
     parent, so the memory of all processes together does not count the parent's arrays once
-    per worker.
+    per worker. Isolated (:func:`lpopt._isolate.isolate_multiprocessing`): a worker imports
+    nothing from the working folder.
     """
+    isolate_multiprocessing()
     pool = ProcessPoolExecutor(max_workers=int(workers), mp_context=mp.get_context("spawn"),
                                initializer=worker_init, initargs=(os.getpid(),))
     try:

@@ -10,7 +10,6 @@ import os
 import pickle
 import queue
 import subprocess
-import sys
 import tempfile
 import threading
 import time
@@ -19,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _lazy
+from .._isolate import child_command
 from ..errors import InputError
 from ..problem import CoverageProblem
 from .greedy import greedy_order
@@ -436,14 +436,14 @@ def _grace_s(time_limit: float) -> float:
 
 
 def _spawn_child(stderr) -> subprocess.Popen:
-    """The child process that runs :mod:`lpopt.solvers._highs_child`."""
-    env = dict(os.environ)
-    root = str(Path(__file__).resolve().parents[2])  # the folder holding this lpopt
-    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    return subprocess.Popen([sys.executable, "-m", "lpopt.solvers._highs_child",
-                             str(os.getpid())],
-                            stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                            stderr=stderr, env=env)
+    """The child process that runs :mod:`lpopt.solvers._highs_child`.
+
+    Isolated (``python -I``, :func:`lpopt._isolate.child_command`): nothing in the working
+    folder or ``PYTHONPATH`` is imported; the folder holding this lpopt goes last on the
+    child's path, so it runs this lpopt with the real numpy and highspy.
+    """
+    return subprocess.Popen(child_command("lpopt.solvers._highs_child", str(os.getpid())),
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=stderr)
 
 
 def _run_watched(problem: CoverageProblem, settings: dict, info: dict) -> MipOutcome:
