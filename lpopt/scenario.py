@@ -11,7 +11,9 @@ naming it. Relative paths resolve against the TOML file's folder (built-ins: als
 
 Without ``[trajectories] kind`` a corridor gets the paper's straight paths and any other
 plan (GeoJSON, ROS map, generated, rmf_building) random room-to-room paths; ``kind =
-"lanes"`` walks an rmf_building level's lane graph. Every trajectory, generated or
+"lanes"`` walks an rmf_building level's lane graph, ``kind = "routes"`` every ordered pair
+of rooms; ``sampling = "iid"`` makes the paths independent draws (docs/model.md,
+"Sampling"). Every trajectory, generated or
 imported, must stay in the free space (samples and the segments between them, 1 mm
 tolerance), else the scenario is refused naming the trajectory and its first point outside (:func:`make_trajectories`).
 
@@ -72,6 +74,7 @@ from .geometry.trajectories import (
     check_in_free_space,
     lane_trajectories,
     room_reachability,
+    route_trajectories,
     waypoint_trajectories,
 )
 
@@ -148,17 +151,23 @@ class TrajectoriesConfig(_Section):
     """``[trajectories]``: the walker's paths (speed and sampling period come from [robot])."""
 
     SECTION = "trajectories"
-    kind: str = _f("auto", "straight (corridor), rooms (random room-to-room), lanes "
-                   "(waypoint to waypoint along an rmf_building level's lanes), csv (sampled "
+    kind: str = _f("auto", "straight (corridor), rooms (random room-to-room), routes (every "
+                   "ordered pair of reachable rooms, copies times each), lanes "
+                   "(waypoint to waypoint along an rmf_building level's lanes; count = the "
+                   "number of routes walks each once), csv (sampled "
                    "states), waypoints (a CSV of trajectory,x_m,y_m[,t_s][,weight]: waypoints "
                    "or logged odometry, smoothed into unicycle paths), or auto: "
                    "straight for a corridor plan, rooms for any other plan",
                    "scenario choice; auto keeps every default path inside the building",
-                   choices=("auto", "straight", "rooms", "lanes", "csv", "waypoints"))
-    count: int = _f(100, "number of trajectories (straight: even)", "seed Sec. IV: 100 in the "
+                   choices=("auto", "straight", "rooms", "routes", "lanes", "csv",
+                            "waypoints"))
+    count: int = _f(100, "number of trajectories (straight: even unless sampling = iid; "
+                    "routes: ignored, the number is room pairs x copies; waypoints: ignored, "
+                    "paths in the file x copies)", "seed Sec. IV: 100 in the "
                     "corridor, 1000 in the building", lo=0)
     seed: int = _f(0, "seed of the room pairs and start/end points (lanes: of the order of "
-                   "the waypoint pairs)", "scenario choice", lo=0)
+                   "the waypoint pairs; routes: of the start/end cells and speeds; straight: "
+                   "of the iid draws)", "scenario choice", lo=0)
     path: str = _f("", "CSV file (kind = csv or waypoints), relative to the TOML file",
                    "scenario choice")
     weight: float = _f(1.0, "weight of every trajectory of this section (a CSV's weight "
@@ -169,7 +178,8 @@ class TrajectoriesConfig(_Section):
                          "each copy of a path (clipped at 2 sigma) [m]",
                          "chosen: 0, paths as drawn", lo=0.0)
     copies: int = _f(1, "waypoints: trajectories made from each path of the file (with "
-                     "jitter_m: spread across the corridor)", "chosen", lo=1)
+                     "jitter_m: spread across the corridor); routes: trajectories per ordered "
+                     "room pair", "chosen", lo=1)
     clearance_m: float = _f(0.3, "smallest distance of every sample from every wall [m]",
                             "half the walker width", lo=0.0)
     max_turn_rate_deg_s: float = _f(60.0, "bound on |omega| [deg/s]",
@@ -180,6 +190,23 @@ class TrajectoriesConfig(_Section):
     smoothing_m: float = _f(0.4, "rooms: Gaussian smoothing length of the grid path [m]",
                             "chosen", lo=0.0)
     starts_per_room: int = _f(8, "rooms: start points drawn per room", "chosen", lo=1)
+    sampling: str = _f("default", "default (each generator's own design: evenly spaced "
+                       "straight offsets, a shared seeded pool of starts_per_room start cells, "
+                       "every lane route once before repeats, routes pair by pair) or iid "
+                       "(every path an independent draw from that design's marginal "
+                       "distribution: straight: east or west with probability 1/2 and a "
+                       "lateral offset uniform on [clearance_m, width - clearance_m]; "
+                       "rooms and routes: an ordered pair of distinct reachable rooms, "
+                       "uniform, then start and end cells uniform in those rooms; lanes: a "
+                       "usable route, uniform, with replacement; waypoints: a path of the "
+                       "file, uniform, with a fresh jitter_m offset; not for csv)",
+                       "chosen: default keeps every existing scenario's paths; iid for "
+                       "binomial (Clopper-Pearson) bounds, which need independent paths",
+                       choices=("default", "iid"))
+    speed_jitter: float = _f(0.0, "rooms and routes: each path's speed is speed_mps x (1 + "
+                             "u), u uniform on [-speed_jitter, speed_jitter]; the turn-rate "
+                             "bound holds at that speed [fraction]",
+                             "chosen: 0, every path at [robot] speed_mps", lo=0.0, hi=0.5)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -187,7 +214,18 @@ class TrajectoriesConfig(_Section):
             raise InputError(f"[trajectories] path must be a string, got {self.path!r}")
         if self.kind in ("csv", "waypoints") and not self.path:
             raise InputError(f"[trajectories] path is required when kind = {self.kind!r}")
-        if self.kind == "straight" and (self.count < 2 or self.count % 2):
+        if self.kind == "csv" and self.sampling == "iid":
+            raise InputError("[trajectories] sampling = 'iid' cannot be used with kind = "
+                             "'csv': a CSV holds fixed paths; there is no generator to draw "
+                             "from (use sampling = 'default')")
+        if self.speed_jitter > 0 and self.kind not in ("rooms", "routes", "auto"):
+            raise InputError(f"[trajectories] speed_jitter = {self.speed_jitter!r} applies to "
+                             f"kind = 'rooms' or 'routes' only, got kind = {self.kind!r}")
+        if self.kind == "straight" and self.sampling == "iid" and self.count < 1:
+            raise InputError(f"[trajectories] count must be >= 1 for kind = 'straight' with "
+                             f"sampling = 'iid', got {self.count}")
+        if self.kind == "straight" and self.sampling == "default" \
+                and (self.count < 2 or self.count % 2):
             raise InputError(f"[trajectories] count must be even and >= 2 for kind = "
                              f"'straight', got {self.count}")
         if self.kind in ("rooms", "auto") and self.count < 1:
@@ -573,26 +611,42 @@ def make_trajectories(plan, cfg: TrajectoriesConfig, robot: RobotConfig) -> tupl
     kind = cfg.kind
     if kind == "auto":
         kind = "straight" if plan.meta.get("kind") == "corridor" else "rooms"
+    if cfg.speed_jitter > 0 and kind not in ("rooms", "routes"):
+        raise InputError(f"[trajectories] speed_jitter = {cfg.speed_jitter!r} applies to "
+                         f"kind = 'rooms' or 'routes' only; kind = 'auto' is {kind!r} here")
     if kind == "straight":
+        # the default design ignores the seed (deterministic offsets); iid draws from it
         trajs = straight_trajectories(plan, count=cfg.count, speed_mps=robot.speed_mps,
-                                      ts_s=robot.ts_s, margin_m=cfg.clearance_m)
+                                      ts_s=robot.ts_s, margin_m=cfg.clearance_m,
+                                      seed=cfg.seed, sampling=cfg.sampling)
     elif kind == "rooms":
         trajs = room_trajectories(plan, count=cfg.count, seed=cfg.seed, speed_mps=robot.speed_mps,
                                   ts_s=robot.ts_s, clearance_m=cfg.clearance_m,
                                   max_turn_rate_radps=cfg.max_turn_rate_radps,
                                   grid_resolution_m=cfg.grid_resolution_m,
                                   smoothing_m=cfg.smoothing_m,
-                                  starts_per_room=cfg.starts_per_room)
+                                  starts_per_room=cfg.starts_per_room,
+                                  sampling=cfg.sampling, speed_jitter=cfg.speed_jitter)
+    elif kind == "routes":
+        trajs = route_trajectories(plan, copies=cfg.copies, seed=cfg.seed,
+                                   speed_mps=robot.speed_mps, ts_s=robot.ts_s,
+                                   clearance_m=cfg.clearance_m,
+                                   max_turn_rate_radps=cfg.max_turn_rate_radps,
+                                   grid_resolution_m=cfg.grid_resolution_m,
+                                   smoothing_m=cfg.smoothing_m,
+                                   speed_jitter=cfg.speed_jitter, sampling=cfg.sampling)
     elif kind == "lanes":
         trajs = lane_trajectories(plan, plan.meta.get("lanes"), count=cfg.count, seed=cfg.seed,
                                   speed_mps=robot.speed_mps, ts_s=robot.ts_s,
                                   clearance_m=cfg.clearance_m,
-                                  max_turn_rate_radps=cfg.max_turn_rate_radps)
+                                  max_turn_rate_radps=cfg.max_turn_rate_radps,
+                                  sampling=cfg.sampling)
     elif kind == "waypoints":
         trajs = waypoint_trajectories(cfg.path, speed_mps=robot.speed_mps, ts_s=robot.ts_s,
                                       max_turn_rate_radps=cfg.max_turn_rate_radps,
                                       jitter_m=cfg.jitter_m, copies=cfg.copies, seed=cfg.seed,
-                                      default_weight=cfg.weight, plan=plan)
+                                      default_weight=cfg.weight, plan=plan,
+                                      sampling=cfg.sampling)
     else:
         trajs = load_trajectories_csv(cfg.path, ts_s=robot.ts_s, plan=plan,
                                       default_weight=cfg.weight)
@@ -603,9 +657,11 @@ def make_trajectories(plan, cfg: TrajectoriesConfig, robot: RobotConfig) -> tupl
 
 
 def unreachable_rooms(plan, cfg: TrajectoriesConfig) -> tuple:
-    """Names of the rooms room-to-room planning cannot reach (empty unless kind = rooms)."""
+    """Names of the rooms room-to-room planning cannot reach (empty unless kind = rooms or
+    routes)."""
 
-    if cfg.kind != "rooms" or plan.n_rooms < 2 or cfg.count == 0:
+    if cfg.kind not in ("rooms", "routes") or plan.n_rooms < 2 \
+            or (cfg.kind == "rooms" and cfg.count == 0):
         return ()
     return tuple(room_reachability(plan, clearance_m=cfg.clearance_m,
                                    grid_resolution_m=cfg.grid_resolution_m)["unreachable"])
@@ -629,9 +685,11 @@ def environment_memory(scenario: Scenario, plan) -> list[tuple[str, float]]:
 
     Estimated from the plan's bounding box before anything large is allocated: the
     candidate lattice (box area / spacing^2), the trajectory steps (count x path length /
-    (speed_mps x ts_s); a room-to-room path is taken as long as the box's half perimeter)
-    and the room-to-room planning grid (box area / grid_resolution_m^2). CSV trajectories
-    are already bounded by their file and are not estimated.
+    (speed_mps x ts_s); a room-to-room path is taken as long as the box's half perimeter;
+    ``kind = "routes"`` makes rooms x (rooms - 1) x copies paths, every room counted
+    reachable; with speed_jitter the slowest speed, speed_mps x (1 - speed_jitter)) and the
+    room-to-room planning grid (box area / grid_resolution_m^2). CSV trajectories are
+    already bounded by their file and are not estimated.
     """
     x0, y0, x1, y1 = (float(v) for v in plan.bounds)
     w, h = max(x1 - x0, 0.0), max(y1 - y0, 0.0)
@@ -642,18 +700,25 @@ def environment_memory(scenario: Scenario, plan) -> list[tuple[str, float]]:
     n_grid = (w / spacing + 2) * (h / spacing + 2)
     parts = [(f"{n_grid:.3g} candidate lattice points ({dims}, grid spacing {spacing:.3g} m "
               f"from [camera])", n_grid * _GRID_BYTES_PER_POINT)]
-    step = rb.speed_mps * rb.ts_s
+    step = rb.speed_mps * (1 - tr.speed_jitter) * rb.ts_s
+    count, what = tr.count, f"[trajectories] count = {tr.count}"
+    if tr.kind == "routes":
+        n = plan.n_rooms
+        count = n * (n - 1) * tr.copies
+        what = (f"[trajectories] kind = 'routes': {n * (n - 1)} ordered pairs of {n} rooms x "
+                f"copies = {tr.copies}")
+    jit = f", speed_jitter = {tr.speed_jitter:g}" if tr.speed_jitter else ""
     if tr.kind == "straight":
         steps = tr.count * (max(w - 2 * tr.clearance_m, 0.0) / step + 1)
-    elif tr.kind == "rooms":
-        steps = tr.count * ((w + h) / step + 1)
+    elif tr.kind in ("rooms", "routes"):
+        steps = count * ((w + h) / step + 1)
     else:
         steps = 0.0
     if steps:
-        parts.append((f"{steps:.3g} trajectory steps ([trajectories] count = {tr.count}, "
-                      f"{dims}, [robot] speed_mps = {rb.speed_mps:g}, ts_s = {rb.ts_s:g})",
+        parts.append((f"{steps:.3g} trajectory steps ({what}, "
+                      f"{dims}, [robot] speed_mps = {rb.speed_mps:g}, ts_s = {rb.ts_s:g}{jit})",
                       steps * _TRAJ_BYTES_PER_STEP))
-    if tr.kind == "rooms" and tr.count > 0:
+    if (tr.kind == "rooms" and tr.count > 0) or tr.kind == "routes":
         res = tr.grid_resolution_m
         cells = (w / res + 2) * (h / res + 2)
         parts.append((f"{cells:.3g} planning-grid cells ([trajectories] grid_resolution_m = "

@@ -42,6 +42,7 @@ from .floorplan import FloorPlan
 from .portals import PortalPlanner
 
 __all__ = ["Trajectory", "unicycle_displacement", "kinematic_residual", "straight_trajectories", "room_trajectories",
+           "route_trajectories", "check_sampling", "SAMPLING_MODES",
            "room_reachability", "check_in_free_space", "LaneGraph", "lane_trajectories",
            "save_trajectories_csv", "load_trajectories_csv", "CSV_COLUMNS",
            "waypoint_trajectories", "WAYPOINT_COLUMNS"]
@@ -189,8 +190,41 @@ def _check_pos(name: str, value, *, allow_zero: bool = False) -> float:
     return float(value)
 
 
+#: Values of ``sampling`` (``[trajectories] sampling``): the generator's own design, or
+#: independent draws from its marginal distribution.
+SAMPLING_MODES = ("default", "iid")
+
+
+def check_sampling(sampling) -> str:
+    """``sampling`` checked: ``"default"`` or ``"iid"``.
+
+    ``"default"`` is each generator's own design (evenly spread offsets, a shared pool of
+    start cells, every lane route once before any repeats). ``"iid"`` makes every path an
+    independent draw from the generator's marginal distribution, so that N paths are N
+    independent, identically distributed samples (what a binomial confidence bound on the
+    fraction of covered paths assumes); docs/model.md, "Sampling".
+
+    Raises
+    ------
+    InputError
+        Any other value, naming it.
+    """
+    if sampling not in SAMPLING_MODES:
+        raise InputError(f"sampling must be one of {list(SAMPLING_MODES)}, got {sampling!r}")
+    return str(sampling)
+
+
+def _repeat_warning(n_paths: int, n_routes: int, what: str) -> None:
+    """Warn that ``n_paths`` trajectories repeat ``n_routes`` distinct routes exactly."""
+    if n_routes and n_paths > n_routes:
+        log.warning("%s: %d paths from %d routes (each walked %.3g times on average); "
+                    "identical paths give identical clauses", what, n_paths, n_routes,
+                    n_paths / n_routes)
+
+
 def straight_trajectories(plan_or_dims, *, count: int = 100, speed_mps: float = 0.6,
-                          ts_s: float = 0.1, margin_m: float = 0.3) -> tuple[Trajectory, ...]:
+                          ts_s: float = 0.1, margin_m: float = 0.3, seed=0,
+                          sampling: str = "default") -> tuple[Trajectory, ...]:
     """The paper's straight corridor paths: ``count / 2`` lateral offsets, both directions.
 
     Parameters
@@ -198,20 +232,34 @@ def straight_trajectories(plan_or_dims, *, count: int = 100, speed_mps: float = 
     plan_or_dims : FloorPlan or (length_m, width_m)
         The corridor; for a plan its bounding box is used (x along the corridor).
     count : int
-        Even number of trajectories >= 2.
+        Number of trajectories: an even integer >= 2 (``sampling = "iid"``: any integer
+        >= 1).
     speed_mps, ts_s : float
         Nominal speed [m/s] and sampling period [s].
     margin_m : float
         Lateral offsets run evenly from ``margin_m`` to ``width - margin_m`` (both included);
         paths start and end ``margin_m`` from the end walls [m].
+    seed : int, np.random.Generator or None
+        Seed of the ``"iid"`` draws (unused by ``"default"``, which is deterministic).
+    sampling : {"default", "iid"}
+        ``"default"``: the even, deterministic design above. ``"iid"``: every path an
+        independent draw, eastbound or westbound with probability 1/2 each and its lateral
+        offset uniform on ``[margin_m, width - margin_m]`` [m] (:func:`check_sampling`).
 
     Returns
     -------
     tuple of Trajectory
-        First the eastbound paths (theta = 0) by increasing offset, then the westbound ones
-        (theta = pi). Each has ``floor((length - 2 margin) / (speed ts)) + 1`` samples.
+        Default: first the eastbound paths (theta = 0) by increasing offset, then the
+        westbound ones (theta = pi), named ``straight-e-00``...; iid: in draw order, named
+        ``straight-0000-e``... Each has ``floor((length - 2 margin) / (speed ts)) + 1``
+        samples.
     """
-    if isinstance(count, bool) or not isinstance(count, int) or count < 2 or count % 2:
+    sampling = check_sampling(sampling)
+    if sampling == "iid":
+        if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+            raise InputError(f"straight trajectories: count must be an integer >= 1 with "
+                             f"sampling = 'iid', got {count!r}")
+    elif isinstance(count, bool) or not isinstance(count, int) or count < 2 or count % 2:
         raise InputError(f"straight trajectories: count must be an even integer >= 2, got {count!r}")
     speed_mps = _check_pos("speed_mps", speed_mps)
     ts_s = _check_pos("ts_s", ts_s)
@@ -230,12 +278,26 @@ def straight_trajectories(plan_or_dims, *, count: int = 100, speed_mps: float = 
     if x1 - x0 <= 2 * margin_m or y1 - y0 < 2 * margin_m:
         raise InputError(f"straight trajectories: margin_m={margin_m} leaves no room in a "
                          f"{x1 - x0:g} m x {y1 - y0:g} m corridor")
-    n_off = count // 2
-    offsets = np.linspace(y0 + margin_m, y1 - margin_m, n_off) if n_off > 1 \
-        else np.array([(y0 + y1) / 2])
     step = speed_mps * ts_s
     k = int(math.floor((x1 - x0 - 2 * margin_m) / step + 1e-9)) + 1
     along = np.arange(k) * step
+    if sampling == "iid":
+        rng = np.random.default_rng(seed)
+        east = rng.random(count) < 0.5
+        offsets = rng.uniform(y0 + margin_m, y1 - margin_m, count)
+        out = []
+        for j, (e, y) in enumerate(zip(east.tolist(), offsets.tolist())):
+            xs = x0 + margin_m + along if e else x1 - margin_m - along
+            xy = np.column_stack([xs, np.full(k, y)])
+            rooms = plan.room_of(xy[[0, -1]]) if plan is not None else (-1, -1)
+            out.append(Trajectory(xy=xy, theta=np.full(k, 0.0 if e else math.pi),
+                                  v=np.full(k, speed_mps), omega=np.zeros(k), ts_s=ts_s,
+                                  name=f"straight-{j:04d}-{'e' if e else 'w'}",
+                                  start_room=int(rooms[0]), end_room=int(rooms[1])))
+        return tuple(out)
+    n_off = count // 2
+    offsets = np.linspace(y0 + margin_m, y1 - margin_m, n_off) if n_off > 1 \
+        else np.array([(y0 + y1) / 2])
     out = []
     for direction, theta, xs in (("e", 0.0, x0 + margin_m + along),
                                  ("w", math.pi, x1 - margin_m - along)):
@@ -496,6 +558,7 @@ class _PlanningGrid:
         self.n_components, self.component = csgraph.connected_components(self.graph,
                                                                           directed=False)
         self._pred: dict[int, np.ndarray] = {}
+        self.n_trees = 0  # shortest-path trees computed (all calls)
         self._portals: PortalPlanner | bool | None = None
         log.debug("planning grid: %d cells of %.3g m, %d sub-cells of %.3g m in %d refined "
                   "cells, %d edges, %d components", n_coarse, resolution_m, self.n_fine,
@@ -642,12 +705,15 @@ class _PlanningGrid:
         self.n_expanded += int(expanded)
         return self.xy[nodes] if len(nodes) else None
 
-    def path(self, source: int, target: int) -> np.ndarray | None:
+    def path(self, source: int, target: int,
+             max_trees: int | None = None) -> np.ndarray | None:
         """Cell centres of a shortest path from node ``source`` to ``target``; None if none.
 
         Graphs of at most :data:`_TREE_MAX_NODES` nodes: one Dijkstra per source, its
         predecessor array kept for every later path from that source (room trajectories
-        start from a small pool of cells). Larger graphs: the shortest path among those that
+        start from a small pool of cells); with ``max_trees``, at most that many arrays are
+        kept, the least recently used dropped first (paths from fresh start cells would
+        otherwise keep one array of 4 B a node per path). Larger graphs: the shortest path among those that
         cross between rooms only at portals (:class:`lpopt.geometry.portals.PortalPlanner`:
         about one per metre of a room's boundary, so one per door), whose work grows with the
         doors, not with paths times the building; A* with the landmark heuristic
@@ -673,7 +739,13 @@ class _PlanningGrid:
             _, pred = csgraph.dijkstra(self.graph, directed=True, indices=source,
                                        return_predecessors=True)
             pred = pred.astype(np.int32)  # 4 bytes a node; a list of ints took 36
+            self.n_trees += 1
+            if max_trees is not None:
+                while len(self._pred) >= max(int(max_trees), 1):
+                    self._pred.pop(next(iter(self._pred)))  # least recently used
             self._pred[source] = pred
+        elif max_trees is not None:
+            self._pred[source] = self._pred.pop(source)  # now the most recently used
         if target != source and pred[target] < 0:
             return None
         nodes, node = [target], target
@@ -842,12 +914,143 @@ def _repair(plan: FloorPlan, grid: _PlanningGrid, curve: np.ndarray, result, *,
     return None, "clearance"
 
 
+#: Shortest-path trees kept per planning grid while ``sampling = "iid"`` room paths or
+#: route paths are made: each path starts from a fresh uniformly drawn cell, so trees are
+#: rarely reused; least recently used ones are dropped beyond this many (4 B a node each:
+#: 64 trees of a 50k-node grid are 13 MB).
+_IID_MAX_TREES = 64
+#: Draws of start cell, end cell and speed tried per room pair by :func:`route_trajectories`
+#: before the pair is reported as skipped.
+_ROUTE_TRIES = 10
+#: Rejected draws above this fraction of all draws are a warning (room paths).
+_REJECT_WARN_FRACTION = 0.1
+
+
+def _check_speed_jitter(speed_jitter) -> float:
+    if isinstance(speed_jitter, bool) or not isinstance(speed_jitter, (int, float)) \
+            or not math.isfinite(speed_jitter) or not 0 <= speed_jitter <= 0.5:
+        raise InputError(f"speed_jitter must be a number in [0, 0.5], got {speed_jitter!r}")
+    return float(speed_jitter)
+
+
+class _RoomWalker:
+    """Shared set-up of room-to-room paths: planning grid, usable rooms and their cells.
+
+    ``cells_of[r]`` are the planning-grid nodes of room ``r`` in the main component (the
+    part of the graph that reaches the most rooms), ``usable`` the rooms with such cells.
+    :meth:`walk` makes one path between two given cells.
+    """
+
+    def __init__(self, plan: FloorPlan, *, speed_mps: float, ts_s: float, clearance_m: float,
+                 max_turn_rate_radps: float, grid_resolution_m: float, smoothing_m: float,
+                 center_weight: float, preferred_clearance_m: float):
+        self.plan = plan
+        self.speed_mps, self.ts_s, self.clearance_m = speed_mps, ts_s, clearance_m
+        self.grid_resolution_m, self.smoothing_m = grid_resolution_m, smoothing_m
+        self.bound = max_turn_rate_radps * (1 - 1e-9)
+        self.grid = _planning_grid(plan, grid_resolution_m, clearance_m, center_weight,
+                                   preferred_clearance_m)
+        cells_of, self.main, self.usable, self.unreachable = _reachable(plan, self.grid,
+                                                                        clearance_m)
+        if self.unreachable:
+            log.warning("floor plan %s: %d room(s) unreachable with clearance %.2f m are "
+                        "skipped: %s", plan.name, len(self.unreachable), clearance_m,
+                        ", ".join(plan.rooms[r].name for r in self.unreachable))
+        self.cells_of = {r: c[self.grid.component[c] == self.main]
+                         for r, c in cells_of.items() if r in self.usable}
+        self.repaired = 0
+        self._trees0 = self.grid.n_trees
+        self._expanded0 = self.grid.n_expanded
+
+    def walk(self, a: int, b: int, src: int, dst: int, speed: float,
+             max_trees: int | None = None):
+        """Unicycle samples from cell ``src`` of room ``a`` to cell ``dst`` of room ``b``.
+
+        Returns
+        -------
+        (samples, why)
+            ``samples`` = (xy, theta, v, omega), or None with ``why`` one of
+            ``"unreachable"``, ``"clearance"``, ``"turn_rate"``, ``"rooms"`` (the smoothed
+            path does not start in ``a`` or end in ``b``).
+        """
+        grid, ts_s = self.grid, self.ts_s
+        if grid.component[src] != grid.component[dst]:
+            return None, "unreachable"
+        cells = grid.path(src, dst, max_trees=max_trees)
+        if cells is None or len(cells) < 2:
+            return None, "unreachable"
+        dense_ds = min(0.05, speed * ts_s / 2)
+        dense = _resample(cells, dense_ds)
+        result = None
+        sigma_m = self.smoothing_m
+        for _ in range(3):
+            curve = dense if sigma_m == 0 else np.column_stack(
+                [gaussian_filter1d(dense[:, i], sigma_m / dense_ds, mode="nearest")
+                 for i in range(2)])
+            result = _follow(curve, speed, ts_s)
+            if result is not None and np.abs(result[3]).max() <= self.bound:
+                break
+            sigma_m = max(2 * sigma_m, self.grid_resolution_m)
+        if result is None:
+            return None, "unreachable"
+        if np.abs(result[3]).max() > self.bound:
+            return None, "turn_rate"
+        result, why = _repair(self.plan, grid, curve, result, clearance_m=self.clearance_m,
+                              speed=speed, ts=ts_s, ds=dense_ds,
+                              width_m=2 * max(sigma_m, self.grid_resolution_m),
+                              bound=self.bound)
+        if result is None:
+            return None, why
+        self.repaired += why == "repaired"
+        ends = self.plan.room_of(result[0][[0, -1]])
+        if ends[0] != a or ends[1] != b:
+            return None, "rooms"
+        return result, why
+
+    def done(self, what: str, n_made: int, draws: int, rejected: dict) -> None:
+        """Log the statistics of a run and drop the cached shortest-path trees."""
+        grid = self.grid
+        log.info("%s on %s: %d made (%d pushed off a wall), %d draws, rejections %s, %d "
+                 "shortest-path trees, %d A* node expansions", what, self.plan.name, n_made,
+                 self.repaired, draws, rejected, grid.n_trees - self._trees0,
+                 grid.n_expanded - self._expanded0)
+        grid._pred.clear()  # the cached grid keeps its graph, not the predecessor lists
+
+    def warn_unvisited(self, trajs: Sequence[Trajectory], what: str) -> None:
+        """Warn when some usable room is neither the start nor the end of any path."""
+        seen = {t.start_room for t in trajs} | {t.end_room for t in trajs}
+        missed = [r for r in self.usable if r not in seen]
+        if trajs and missed:
+            names = [self.plan.rooms[r].name for r in missed]
+            log.warning("%s on %s: %d of %d reachable rooms are never visited (no path starts "
+                        "or ends there): %s", what, self.plan.name, len(missed),
+                        len(self.usable), ", ".join(names[:5]) + (" ..." if len(names) > 5
+                                                                  else ""))
+
+
+def _warn_rejections(what: str, plan: FloorPlan, draws: int, rejected: dict) -> None:
+    n_rej = sum(rejected.values())
+    if draws and n_rej > _REJECT_WARN_FRACTION * draws:
+        log.warning("%s on %s: %d of %d draws rejected (%.0f%%: %s); the paths made are "
+                    "biased towards the pairs that are easy to walk", what, plan.name, n_rej,
+                    draws, 100 * n_rej / draws,
+                    ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in rejected.items() if n))
+
+
+def _jittered_speed(rng: np.random.Generator, speed_mps: float, speed_jitter: float) -> float:
+    """``speed_mps * (1 + u)``, u uniform on [-speed_jitter, speed_jitter]; no draw at 0."""
+    if speed_jitter == 0:
+        return speed_mps
+    return float(speed_mps * (1.0 + rng.uniform(-speed_jitter, speed_jitter)))
+
+
 def room_trajectories(plan: FloorPlan, *, count: int = 1000, seed=0, speed_mps: float = 0.6,
                       ts_s: float = 0.1, clearance_m: float = 0.3,
                       max_turn_rate_radps: float = 1.0, grid_resolution_m: float = 0.2,
                       smoothing_m: float = 0.4, starts_per_room: int = 8,
                       center_weight: float = 2.0, preferred_clearance_m: float = 1.0,
-                      max_attempts_factor: int = 20) -> tuple[Trajectory, ...]:
+                      max_attempts_factor: int = 20, sampling: str = "default",
+                      speed_jitter: float = 0.0) -> tuple[Trajectory, ...]:
     """Random room-to-room walks: shortest paths with clearance, smoothed, unicycle-sampled.
 
     Parameters
@@ -870,14 +1073,25 @@ def room_trajectories(plan: FloorPlan, *, count: int = 1000, seed=0, speed_mps: 
         Gaussian smoothing length of the grid path [m]; doubled (up to two times) when the
         turn-rate bound is not met.
     starts_per_room : int
-        Start points are drawn from a fixed, seeded pool of this many cells per room, so
-        on small planning graphs one Dijkstra per pool cell serves every trajectory from it;
-        end points are any cell of the end room.
+        Default sampling: start points are drawn from a fixed, seeded pool of this many
+        cells per room, so on small planning graphs one Dijkstra per pool cell serves every
+        trajectory from it; end points are any cell of the end room. Unused with
+        ``sampling = "iid"``.
     center_weight, preferred_clearance_m : float
         Cell cost ``1 + center_weight * max(0, 1 - clearance / preferred_clearance_m)`` per
         metre: paths keep away from walls where there is room.
     max_attempts_factor : int
         Give up (InputError) after ``count * max_attempts_factor`` rejected draws.
+    sampling : {"default", "iid"}
+        ``"iid"``: every draw picks its ordered room pair uniformly among the reachable
+        rooms, its start cell uniformly among the start room's cells and its end cell
+        uniformly among the end room's (no shared pool: the pool's marginal), so the
+        trajectories are independent and identically distributed; shortest-path trees are
+        kept for at most :data:`_IID_MAX_TREES` start cells (least recently used dropped).
+    speed_jitter : float
+        Each trajectory's speed is ``speed_mps * (1 + u)``, u uniform on
+        ``[-speed_jitter, speed_jitter]`` (in [0, 0.5]; 0: no draw, every path at
+        ``speed_mps``).
 
     Returns
     -------
@@ -900,7 +1114,8 @@ def room_trajectories(plan: FloorPlan, *, count: int = 1000, seed=0, speed_mps: 
     so every door at least ``2 clearance_m + 0.4 grid_resolution_m`` wide (0.58 m for 0.25 m
     and 0.2 m) is walkable whatever its alignment to the grid; nodes whose cells touch are
     joined, weighted by length times cost; (2) for each trajectory a seeded draw picks two
-    distinct reachable rooms, a pool start cell and an end cell; (3) the shortest
+    distinct reachable rooms, a pool start cell (iid: any cell of the start room) and an
+    end cell; (3) the shortest
     path: on graphs of at most ``_TREE_MAX_NODES`` nodes from a Dijkstra tree
     (``scipy.sparse.csgraph``) of the start cell, cached per start, on larger ones by A* with
     a landmark heuristic (docs/model.md, "Room-to-room planning at scale"); (4) the cell path is
@@ -909,12 +1124,16 @@ def room_trajectories(plan: FloorPlan, *, count: int = 1000, seed=0, speed_mps: 
     ``clearance_m`` to a wall move the curve away from that wall with a smooth bump
     (:func:`_repair`, a few rounds); (6) the result is kept only if every sample is in free
     space with ``clearance_m`` (exact check), |omega| <= bound, and it starts in the start room
-    and ends in the end room; otherwise the draw is rejected. Rooms the graph cannot reach are
-    skipped with a warning; :func:`room_reachability` lists them.
+    and ends in the end room; otherwise the draw is rejected and redrawn. Rooms the graph
+    cannot reach are skipped with a warning; :func:`room_reachability` lists them. Also
+    warned: more than 10 % of the draws rejected, and reachable rooms in which no path
+    starts or ends.
     """
 
     if isinstance(count, bool) or not isinstance(count, int) or count < 0:
         raise InputError(f"room trajectories: count must be an integer >= 0, got {count!r}")
+    sampling = check_sampling(sampling)
+    speed_jitter = _check_speed_jitter(speed_jitter)
     speed_mps = _check_pos("speed_mps", speed_mps)
     ts_s = _check_pos("ts_s", ts_s)
     clearance_m = _check_pos("clearance_m", clearance_m, allow_zero=True)
@@ -930,22 +1149,22 @@ def room_trajectories(plan: FloorPlan, *, count: int = 1000, seed=0, speed_mps: 
     rng = np.random.default_rng(seed)
     if count == 0:
         return ()
-    grid = _planning_grid(plan, grid_resolution_m, clearance_m, center_weight,
-                          preferred_clearance_m)
-    cells_of, main, usable, unreachable = _reachable(plan, grid, clearance_m)
-    if unreachable:
-        log.warning("floor plan %s: %d room(s) unreachable with clearance %.2f m are skipped: %s",
-                    plan.name, len(unreachable), clearance_m,
-                    ", ".join(plan.rooms[r].name for r in unreachable))
-    cells_of = {r: c[grid.component[c] == main] for r, c in cells_of.items() if r in usable}
-    pools = {r: rng.choice(cells_of[r], size=min(starts_per_room, len(cells_of[r])),
-                           replace=False) for r in usable}
+    walker = _RoomWalker(plan, speed_mps=speed_mps, ts_s=ts_s, clearance_m=clearance_m,
+                         max_turn_rate_radps=max_turn_rate_radps,
+                         grid_resolution_m=grid_resolution_m, smoothing_m=smoothing_m,
+                         center_weight=center_weight,
+                         preferred_clearance_m=preferred_clearance_m)
+    usable, cells_of = walker.usable, walker.cells_of
+    iid = sampling == "iid"
+    # default: a seeded pool of start cells per room, shared by every path of the call;
+    # iid: any cell of the start room (the pool's marginal), trees bounded
+    pools = cells_of if iid else {
+        r: rng.choice(cells_of[r], size=min(starts_per_room, len(cells_of[r])), replace=False)
+        for r in usable}
+    max_trees = _IID_MAX_TREES if iid else None
     usable_arr = np.array(usable)
-    dense_ds = min(0.05, speed_mps * ts_s / 2)
-    bound = max_turn_rate_radps * (1 - 1e-9)
     out: list[Trajectory] = []
     rejected = {"unreachable": 0, "clearance": 0, "turn_rate": 0, "rooms": 0}
-    repaired = 0
     attempts = 0
     while len(out) < count:
         attempts += 1
@@ -957,48 +1176,167 @@ def room_trajectories(plan: FloorPlan, *, count: int = 1000, seed=0, speed_mps: 
         a, b = (int(v) for v in rng.choice(usable_arr, size=2, replace=False))
         src = int(rng.choice(pools[a]))
         dst = int(rng.choice(cells_of[b]))
-        if grid.component[src] != grid.component[dst]:
-            rejected["unreachable"] += 1
-            continue
-        cells = grid.path(src, dst)
-        if cells is None or len(cells) < 2:
-            rejected["unreachable"] += 1
-            continue
-        dense = _resample(cells, dense_ds)
-        result = None
-        sigma_m = smoothing_m
-        for _ in range(3):
-            curve = dense if sigma_m == 0 else np.column_stack(
-                [gaussian_filter1d(dense[:, i], sigma_m / dense_ds, mode="nearest")
-                 for i in range(2)])
-            result = _follow(curve, speed_mps, ts_s)
-            if result is not None and np.abs(result[3]).max() <= bound:
-                break
-            sigma_m = max(2 * sigma_m, grid_resolution_m)
-        if result is None:
-            rejected["unreachable"] += 1
-            continue
-        if np.abs(result[3]).max() > bound:
-            rejected["turn_rate"] += 1
-            continue
-        result, why = _repair(plan, grid, curve, result, clearance_m=clearance_m,
-                              speed=speed_mps, ts=ts_s, ds=dense_ds,
-                              width_m=2 * max(sigma_m, grid_resolution_m), bound=bound)
+        speed = _jittered_speed(rng, speed_mps, speed_jitter)
+        result, why = walker.walk(a, b, src, dst, speed, max_trees=max_trees)
         if result is None:
             rejected[why] += 1
             continue
-        repaired += why == "repaired"
         xy, theta, v, omega = result
-        ends = plan.room_of(xy[[0, -1]])
-        if ends[0] != a or ends[1] != b:
-            rejected["rooms"] += 1
-            continue
         out.append(Trajectory(xy=xy, theta=theta, v=v, omega=omega, ts_s=ts_s,
                               name=f"rooms-{len(out):04d}", start_room=a, end_room=b))
-    log.info("room trajectories on %s: %d made (%d pushed off a wall), %d draws, rejections "
-             "%s, %d shortest-path trees, %d A* node expansions", plan.name, len(out), repaired,
-             attempts, rejected, len(grid._pred), grid.n_expanded)
-    grid._pred.clear()  # the cached grid keeps its graph, not the predecessor lists
+    walker.done("room trajectories", len(out), attempts, rejected)
+    _warn_rejections("room trajectories", plan, attempts, rejected)
+    walker.warn_unvisited(out, "room trajectories")
+    return tuple(out)
+
+
+def route_trajectories(plan: FloorPlan, *, copies: int = 1, seed=0, speed_mps: float = 0.6,
+                       ts_s: float = 0.1, clearance_m: float = 0.3,
+                       max_turn_rate_radps: float = 1.0, grid_resolution_m: float = 0.2,
+                       smoothing_m: float = 0.4, center_weight: float = 2.0,
+                       preferred_clearance_m: float = 1.0, speed_jitter: float = 0.0,
+                       sampling: str = "default",
+                       max_tries: int = _ROUTE_TRIES) -> tuple[Trajectory, ...]:
+    """Every route of the room graph: ``copies`` walks for each ordered pair of rooms.
+
+    Parameters
+    ----------
+    plan : FloorPlan
+        Needs at least two rooms that the walker can reach with ``clearance_m``.
+    copies : int
+        Trajectories per ordered pair of distinct reachable rooms (>= 1); the number of
+        trajectories is ``n_pairs * copies`` with ``n_pairs = n (n - 1)`` for ``n``
+        reachable rooms.
+    seed : int, np.random.Generator or None
+        Drives the start and end cells and the speeds; same seed, same trajectories.
+    speed_mps, ts_s : float
+        Nominal speed [m/s] and sampling period [s].
+    clearance_m, max_turn_rate_radps, grid_resolution_m, smoothing_m : float
+        As for :func:`room_trajectories` [m, rad/s].
+    center_weight, preferred_clearance_m : float
+        As for :func:`room_trajectories`.
+    speed_jitter : float
+        Each trajectory's speed is ``speed_mps * (1 + u)``, u uniform on
+        ``[-speed_jitter, speed_jitter]`` (in [0, 0.5]); the turn-rate bound holds at that
+        speed.
+    sampling : {"default", "iid"}
+        ``"default"``: pair by pair in room order, each pair ``copies`` times. ``"iid"``:
+        the same number of trajectories, each an independent draw of its ordered pair
+        (uniform), cells and speed: the marginal of the default design, i.e. the
+        distribution of :func:`room_trajectories` with ``sampling = "iid"``.
+    max_tries : int
+        Draws of start cell, end cell and speed tried per trajectory before its pair is
+        reported as skipped (default design; >= 1).
+
+    Returns
+    -------
+    tuple of Trajectory
+        Names ``routes-0000 <start room>-><end room>``...; ``start_room`` and ``end_room``
+        are the pair's rooms.
+
+    Raises
+    ------
+    InputError
+        Fewer than two usable rooms, rooms unreachable from each other, bad parameters, or
+        not a single pair that could be walked.
+
+    Notes
+    -----
+    Each trajectory is made as a room-to-room path (:func:`room_trajectories`, steps (3) to
+    (6)) from a start cell drawn uniformly among the start room's planning-grid cells to an
+    end cell drawn uniformly in the end room: the random cells are the lateral variation
+    (where in the room, hence where across a corridor, the walk begins and ends; the shortest
+    path between them is deterministic). A draw the checks reject (clearance, turn rate,
+    ends outside the rooms) is redrawn up to ``max_tries`` times; pairs still without a
+    path are skipped and reported in one warning with their count, as are reachable rooms
+    that no path starts or ends in.
+    """
+
+    if isinstance(copies, bool) or not isinstance(copies, int) or copies < 1:
+        raise InputError(f"route trajectories: copies must be an integer >= 1, got {copies!r}")
+    if isinstance(max_tries, bool) or not isinstance(max_tries, int) or max_tries < 1:
+        raise InputError(f"route trajectories: max_tries must be an integer >= 1, got "
+                         f"{max_tries!r}")
+    sampling = check_sampling(sampling)
+    speed_jitter = _check_speed_jitter(speed_jitter)
+    speed_mps = _check_pos("speed_mps", speed_mps)
+    ts_s = _check_pos("ts_s", ts_s)
+    clearance_m = _check_pos("clearance_m", clearance_m, allow_zero=True)
+    max_turn_rate_radps = _check_pos("max_turn_rate_radps", max_turn_rate_radps)
+    grid_resolution_m = _check_pos("grid_resolution_m", grid_resolution_m)
+    smoothing_m = _check_pos("smoothing_m", smoothing_m, allow_zero=True)
+    if plan.n_rooms < 2:
+        raise InputError(f"floor plan {plan.name!r} has {plan.n_rooms} room(s); route "
+                         f"trajectories need at least two rooms")
+    if sampling == "iid":
+        n = len(room_reachability(plan, clearance_m=clearance_m,
+                                  grid_resolution_m=grid_resolution_m,
+                                  center_weight=center_weight,
+                                  preferred_clearance_m=preferred_clearance_m)["reachable"])
+        trajs = room_trajectories(plan, count=n * (n - 1) * copies, seed=seed,
+                                  speed_mps=speed_mps, ts_s=ts_s, clearance_m=clearance_m,
+                                  max_turn_rate_radps=max_turn_rate_radps,
+                                  grid_resolution_m=grid_resolution_m, smoothing_m=smoothing_m,
+                                  center_weight=center_weight,
+                                  preferred_clearance_m=preferred_clearance_m,
+                                  sampling="iid", speed_jitter=speed_jitter)
+        return tuple(dataclasses.replace(
+            t, name=f"routes-{k:04d} {plan.rooms[t.start_room].name}->"
+                    f"{plan.rooms[t.end_room].name}") for k, t in enumerate(trajs))
+    rng = np.random.default_rng(seed)
+    walker = _RoomWalker(plan, speed_mps=speed_mps, ts_s=ts_s, clearance_m=clearance_m,
+                         max_turn_rate_radps=max_turn_rate_radps,
+                         grid_resolution_m=grid_resolution_m, smoothing_m=smoothing_m,
+                         center_weight=center_weight,
+                         preferred_clearance_m=preferred_clearance_m)
+    usable, cells_of = walker.usable, walker.cells_of
+    out: list[Trajectory] = []
+    rejected = {"unreachable": 0, "clearance": 0, "turn_rate": 0, "rooms": 0}
+    skipped: list[tuple[int, int, str]] = []
+    draws = 0
+    for a in usable:
+        name_a = plan.rooms[a].name
+        for b in usable:
+            if a == b:
+                continue
+            for _ in range(copies):
+                why = "unreachable"
+                for _ in range(max_tries):
+                    draws += 1
+                    src = int(rng.choice(cells_of[a]))
+                    dst = int(rng.choice(cells_of[b]))
+                    speed = _jittered_speed(rng, speed_mps, speed_jitter)
+                    result, why = walker.walk(a, b, src, dst, speed, max_trees=_IID_MAX_TREES)
+                    if result is not None:
+                        break
+                    rejected[why] += 1
+                else:
+                    skipped.append((a, b, why))
+                    continue
+                xy, theta, v, omega = result
+                out.append(Trajectory(xy=xy, theta=theta, v=v, omega=omega, ts_s=ts_s,
+                                      name=f"routes-{len(out):04d} {name_a}->"
+                                           f"{plan.rooms[b].name}", start_room=a, end_room=b))
+    n_pairs = len(usable) * (len(usable) - 1)
+    walker.done(f"route trajectories ({n_pairs} room pairs x {copies})", len(out), draws,
+                rejected)
+    _warn_rejections("route trajectories", plan, draws, rejected)
+    if skipped:
+        kinds = {}
+        for *_, why in skipped:
+            kinds[why] = kinds.get(why, 0) + 1
+        pairs = sorted({(a, b) for a, b, _ in skipped})
+        log.warning("route trajectories on %s: %d of %d paths skipped (%d of %d room pairs) "
+                    "after %d draws each (%s): %s", plan.name, len(skipped), n_pairs * copies,
+                    len(pairs), n_pairs, max_tries,
+                    ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in kinds.items()),
+                    "; ".join(f"{plan.rooms[a].name}->{plan.rooms[b].name}"
+                              for a, b in pairs[:5]) + (" ..." if len(pairs) > 5 else ""))
+    if not out:
+        raise InputError(f"floor plan {plan.name!r}: none of the {n_pairs} room pairs could "
+                         f"be walked with clearance_m={clearance_m} and the turn-rate bound "
+                         f"(rejections: {rejected})")
+    walker.warn_unvisited(out, "route trajectories")
     return tuple(out)
 
 
@@ -1157,7 +1495,8 @@ def _lane_samples(poly: np.ndarray, *, speed: float, ts: float, bound: float, ds
 
 def lane_trajectories(plan: FloorPlan, lanes: LaneGraph | None, *, count: int = 100, seed=0,
                       speed_mps: float = 0.6, ts_s: float = 0.1, clearance_m: float = 0.3,
-                      max_turn_rate_radps: float = 1.0) -> tuple[Trajectory, ...]:
+                      max_turn_rate_radps: float = 1.0,
+                      sampling: str = "default") -> tuple[Trajectory, ...]:
     """Waypoint-to-waypoint walks along the shortest lane paths of a navigation graph.
 
     Parameters
@@ -1176,6 +1515,11 @@ def lane_trajectories(plan: FloorPlan, lanes: LaneGraph | None, *, count: int = 
         Every sample is at least this far from every wall and the free-space boundary [m].
     max_turn_rate_radps : float
         Bound on |omega| [rad/s].
+    sampling : {"default", "iid"}
+        ``"default"``: every usable route once (seeded order) before any repeats, so
+        ``count`` = the number of usable routes walks each route exactly once.
+        ``"iid"``: every trajectory an independent, uniformly drawn usable route (with
+        replacement).
 
     Returns
     -------
@@ -1202,7 +1546,7 @@ def lane_trajectories(plan: FloorPlan, lanes: LaneGraph | None, *, count: int = 
     others are skipped with a warning naming them (lanes into lifts cross the lift wall).
     (4) The trajectories run through the usable routes in seeded random order, every route
     once before any repeats (lane paths are deterministic, so ``count`` above the number of
-    routes repeats routes).
+    routes repeats routes, which is a warning naming both numbers).
     """
 
     if isinstance(count, bool) or not isinstance(count, int) or count < 0:
@@ -1211,6 +1555,7 @@ def lane_trajectories(plan: FloorPlan, lanes: LaneGraph | None, *, count: int = 
     ts_s = _check_pos("ts_s", ts_s)
     clearance_m = _check_pos("clearance_m", clearance_m, allow_zero=True)
     max_turn_rate_radps = _check_pos("max_turn_rate_radps", max_turn_rate_radps)
+    sampling = check_sampling(sampling)
     if lanes is None:
         raise InputError(f"floor plan {plan.name!r} has no lane graph; [trajectories] kind = "
                          f"'lanes' needs [floorplan] kind = 'rmf_building'")
@@ -1252,8 +1597,12 @@ def lane_trajectories(plan: FloorPlan, lanes: LaneGraph | None, *, count: int = 
     no_path = sum(1 for s in skipped if s[2] == "no lane path")
     blocked = [s for s in skipped if s[2] != "no lane path"]
     if blocked:
-        log.warning("%s: %d of %d waypoint routes are skipped (%s)", lanes.source,
-                    len(blocked), len(routes) + len(blocked),
+        n_turn = sum(1 for s in blocked if s[2] == "turn rate")
+        log.warning("%s: %d of %d waypoint routes are skipped (%d over the turn-rate bound "
+                    "%.3g deg/s at %.3g m/s, %d lacking clearance %.3g m; %d pairs not joined "
+                    "by lanes): %s", lanes.source, len(blocked), len(routes) + len(blocked),
+                    n_turn, math.degrees(max_turn_rate_radps), speed_mps,
+                    len(blocked) - n_turn, clearance_m, no_path,
                     "; ".join(f"{a}->{b}: {why}" for a, b, why in blocked[:5])
                     + (" ..." if len(blocked) > 5 else ""))
     if not routes:
@@ -1261,8 +1610,12 @@ def lane_trajectories(plan: FloorPlan, lanes: LaneGraph | None, *, count: int = 
                          f"{len(lanes.waypoints)} waypoints ({no_path} pairs not joined by "
                          f"lanes; {len(blocked)} lacking clearance_m={clearance_m} or the "
                          f"turn-rate bound, e.g. {blocked[0] if blocked else '-'})")
-    order = np.concatenate([rng.permutation(len(routes))
-                            for _ in range(-(-count // len(routes)))])[:count]
+    if sampling == "iid":
+        order = rng.integers(0, len(routes), size=count)
+    else:
+        order = np.concatenate([rng.permutation(len(routes))
+                                for _ in range(-(-count // len(routes)))])[:count]
+    _repeat_warning(count, len(routes), f"lane trajectories on {plan.name}")
     out = []
     for k, r in enumerate(order):
         a_name, b_name, (xy, theta, v, omega), _ = routes[int(r)]
@@ -1517,7 +1870,8 @@ def _jitter_polyline(poly: np.ndarray, offset_m: float) -> np.ndarray:
 def waypoint_trajectories(path: str | Path, *, speed_mps: float, ts_s: float,
                           max_turn_rate_radps: float, jitter_m: float = 0.0, copies: int = 1,
                           seed=0, default_weight: float = 1.0,
-                          plan: FloorPlan | None = None) -> tuple[Trajectory, ...]:
+                          plan: FloorPlan | None = None,
+                          sampling: str = "default") -> tuple[Trajectory, ...]:
     """Trajectories the unicycle can follow, from waypoints or logged odometry in a CSV.
 
     Parameters
@@ -1546,11 +1900,19 @@ def waypoint_trajectories(path: str | Path, *, speed_mps: float, ts_s: float,
     plan : FloorPlan, optional
         When given, every trajectory must stay in its free space
         (:func:`check_in_free_space`); start and end rooms are set.
+    sampling : {"default", "iid"}
+        ``"default"``: ``copies`` trajectories of every path, in file order. ``"iid"``: as
+        many trajectories (paths in the file x ``copies``), each a uniformly drawn path of
+        the file (with replacement) with its own sideways offset draw, named
+        ``<name>#<k>`` (k the trajectory's index); without ``jitter_m`` the draws repeat
+        the file's paths exactly.
 
     Returns
     -------
     tuple of Trajectory
         Sampled every ``ts_s``, consistent with the discrete unicycle to rounding error.
+        More trajectories than distinct paths without ``jitter_m`` are a warning (exact
+        repeats).
 
     Raises
     ------
@@ -1577,6 +1939,7 @@ def waypoint_trajectories(path: str | Path, *, speed_mps: float, ts_s: float,
     jitter_m = _check_pos("jitter_m", jitter_m, allow_zero=True)
     if isinstance(copies, bool) or not isinstance(copies, int) or copies < 1:
         raise InputError(f"copies must be an integer >= 1, got {copies!r}")
+    sampling = check_sampling(sampling)
     where = f"waypoint CSV {str(path)!r}"
     fh = _open_csv(path, where)
     groups: dict[str, list] = {}
@@ -1632,6 +1995,24 @@ def waypoint_trajectories(path: str | Path, *, speed_mps: float, ts_s: float,
     rng = np.random.default_rng(seed)
     bound = max_turn_rate_radps * (1 - 1e-9)
     out = []
+    prepared = []  # (name, polyline, speed, weight) per path of the file
+
+    def follow(poly, speed, ds, label, weight):
+        off = 0.0
+        if jitter_m > 0:
+            off = float(np.clip(rng.normal(0.0, jitter_m), -2 * jitter_m, 2 * jitter_m))
+        res, _ = _lane_samples(_jitter_polyline(poly, off), speed=speed, ts=ts_s,
+                               bound=bound, ds=ds)
+        if res is None:
+            raise InputError(f"{where}: trajectory {label!r} cannot be followed with "
+                             f"|omega| <= {math.degrees(max_turn_rate_radps):g} deg/s at "
+                             f"{speed:.3g} m/s (its corners are too close together); "
+                             f"raise [trajectories] max_turn_rate_deg_s or add room "
+                             f"between the corners")
+        xy, theta, v, omega = res
+        out.append(Trajectory(xy=xy, theta=theta, v=v, omega=omega, ts_s=ts_s, name=label,
+                              weight=weight))
+
     for name, rows in groups.items():
         a = np.asarray(rows, dtype=float)
         speed = speed_mps
@@ -1661,22 +2042,16 @@ def waypoint_trajectories(path: str | Path, *, speed_mps: float, ts_s: float,
                              f"than one step ({speed * ts_s:.3g} m at ts_s = {ts_s:g})")
         weight = weights.get(name, default_weight)
         ds = min(0.02, speed * ts_s / 4)
-        for c in range(copies):
-            off = 0.0
-            if jitter_m > 0:
-                off = float(np.clip(rng.normal(0.0, jitter_m), -2 * jitter_m, 2 * jitter_m))
-            res, _ = _lane_samples(_jitter_polyline(poly, off), speed=speed, ts=ts_s,
-                                   bound=bound, ds=ds)
-            label = name if copies == 1 else f"{name}#{c}"
-            if res is None:
-                raise InputError(f"{where}: trajectory {label!r} cannot be followed with "
-                                 f"|omega| <= {math.degrees(max_turn_rate_radps):g} deg/s at "
-                                 f"{speed:.3g} m/s (its corners are too close together); "
-                                 f"raise [trajectories] max_turn_rate_deg_s or add room "
-                                 f"between the corners")
-            xy, theta, v, omega = res
-            out.append(Trajectory(xy=xy, theta=theta, v=v, omega=omega, ts_s=ts_s, name=label,
-                                  weight=weight))
+        prepared.append((name, poly, speed, weight, ds))
+        if sampling == "default":
+            for c in range(copies):
+                follow(poly, speed, ds, name if copies == 1 else f"{name}#{c}", weight)
+    if sampling == "iid":
+        for k in range(len(prepared) * copies):
+            name, poly, speed, weight, ds = prepared[int(rng.integers(len(prepared)))]
+            follow(poly, speed, ds, f"{name}#{k}", weight)
+    if jitter_m == 0:
+        _repeat_warning(len(out), len(prepared), where)
     if plan is not None:
         check_in_free_space(plan, out, where=where)
         rooms = [plan.room_of(t.xy[[0, -1]]) for t in out]
