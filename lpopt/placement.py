@@ -64,6 +64,7 @@ def coverage_for(scenario: Scenario, *, env: Environment | None = None, workers:
     key = path.stem.rpartition("-")[2]
     if use_cache and path.exists():
         try:
+            cache.check_coverage_entry(path)  # it carries its content digest (issue 29)
             cov = CoverageResult.load(path)
         except InputError as exc:  # a damaged cache entry is rebuilt, never trusted
             log.warning("ignoring unreadable coverage cache file %s: %s; rebuilding", path, exc)
@@ -171,6 +172,20 @@ class PreparedCover:
         kind = _reduction_of(method)
         return self.to_original(selected, reduced=kind != "none", columns=kind == "columns")
 
+    def column_candidates(self, method: str) -> np.ndarray:
+        """The candidate index of every column of :meth:`problem_for` ``(method)``, shape
+        (n_cols,) (the inverse of :meth:`candidates_of`, column by column)."""
+        kind = _reduction_of(method)
+        n = self.problem_for(method).n_cols
+        cols = np.arange(n, dtype=np.int64)
+        if kind == "columns":
+            cols = np.asarray(self.column_reduction().column_map, dtype=np.int64)[cols]
+        if kind != "none":
+            cols = np.asarray(self.reduction.column_map, dtype=np.int64)[cols]
+        if self.fixed is not None:
+            cols = np.asarray(self.fixed.cols, dtype=np.int64)[cols]
+        return cols
+
     def to_original(self, selected, *, reduced: bool = True,
                     columns: bool = False) -> np.ndarray:
         """Candidate indices of a placement of the reduced problem (``columns``: of
@@ -216,7 +231,7 @@ def place_on_coverage(cov: CoverageResult, *, cover_n: int | None = None, method
                       time_limit=None,
                       seed=0, strict: bool = False, options=None,
                       prepared: PreparedCover | None = None, use_cache: bool = False,
-                      cache_dir=None, fixed=None) -> PlaceOutcome:
+                      cache_dir=None, fixed=None, initial=None) -> PlaceOutcome:
     """Solve the placement problem of a coverage result with cover factor ``cover_n``.
 
     Parameters
@@ -237,6 +252,10 @@ def place_on_coverage(cov: CoverageResult, *, cover_n: int | None = None, method
     fixed : array_like of int, optional
         Candidate indices of markers already installed: counted as placed (cost 0) and
         included in the placement; only the missing markers are chosen.
+    initial : array_like of int, optional
+        Candidate indices of a previous placement to start from (``method = "highs"``: its
+        ``warm_columns`` option, the candidates that are columns of the reduced problem,
+        completed greedily); other methods ignore it.
     """
     if prepared is None:
         prepared = prepare_cover(cov, 1 if cover_n is None else cover_n, strict=strict,
@@ -246,6 +265,10 @@ def place_on_coverage(cov: CoverageResult, *, cover_n: int | None = None, method
                          f"{prepared.cover_n}")
     red = prepared.reduction
     target = prepared.problem_for(method)
+    if initial is not None and method == "highs":
+        colcand = prepared.column_candidates(method)
+        wanted = np.isin(colcand, np.asarray(initial, dtype=np.int64))
+        options = {**(options or {}), "warm_columns": np.flatnonzero(wanted).tolist()}
     pl = None
     if use_cache:
         path = cache.solve_path(target, method, seed=seed, time_limit=time_limit,
@@ -254,7 +277,7 @@ def place_on_coverage(cov: CoverageResult, *, cover_n: int | None = None, method
     if pl is None:
         pl = solve(target, method, time_limit=time_limit, seed=seed, options=options)
         if use_cache:
-            cache.store_placement(path, pl)
+            cache.store_placement(path, pl, target)
     if pl.selected is not None:
         pl = dataclasses.replace(pl, selected=prepared.candidates_of(method, pl.selected))
     n_fixed = 0 if prepared.fixed is None else int(prepared.fixed.fixed.size)

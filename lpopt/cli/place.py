@@ -13,6 +13,7 @@ from .._io import guard_output, set_quiet
 from ..budget import place_budget
 from ..coverage import build_coverage
 from ..errors import InputError
+from ..guarantee import fresh_scenario, place_with_guarantee
 from ..placement import (
     coverage_for,
     is_placement_csv,
@@ -29,6 +30,7 @@ from ..scenario import (
     with_sensors,
 )
 from ..solvers import METHODS
+from .. import verify as _verify
 from ..solvers.budget import BUDGET_METHODS
 from . import EXIT_NO_PLACEMENT, EXIT_NO_SAFE_COVER, emit_json, main
 from ._options import json_option as _JSON
@@ -98,7 +100,16 @@ def coverage_cmd(scenario, rgbd, out, workers, scheduler, reference, force, as_j
 @click.option("--miss-prob", type=click.FloatRange(0, 1), default=None,
               help="Miss probability gamma_f: search the smallest cover factor instead of --cover.")
 @click.option("--confidence", type=click.FloatRange(0, 1, max_open=True), default=0.95,
-              show_default=True, help="Required success probability nu_d (with --miss-prob).")
+              show_default=True, help="With --miss-prob: the required success probability "
+                                      "nu_d; with --guarantee: the confidence of its statement.")
+@click.option("--guarantee", "guarantee_eps", type=click.FloatRange(0, 1, min_open=True,
+                                                                    max_open=True),
+              default=None,
+              help="Place for the building, not only the sample: constraint generation on "
+                   "fresh paths of the scenario's generator until a fresh batch shows, with "
+                   "--confidence, that at most EPS of its paths exceed xi.")
+@click.option("--max-rounds", type=click.IntRange(min=1), default=8, show_default=True,
+              help="With --guarantee: rounds of constraint generation before giving up.")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False),
               help="Placement CSV to write (candidate,x_m,y_m).")
 @click.option("--fixed", "fixed_csv", type=click.Path(dir_okay=False), default=None,
@@ -117,12 +128,17 @@ def coverage_cmd(scenario, rgbd, out, workers, scheduler, reference, force, as_j
 @_FORCE
 @_JSON
 def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, solver_options, miss_prob,
-              confidence, out, fixed_csv, budget, pareto_csv, workers, scheduler, no_cache,
-              force, as_json):
+              confidence, guarantee_eps, max_rounds, out, fixed_csv, budget, pareto_csv,
+              workers, scheduler, no_cache, force, as_json):
     """Place landmarks for SCENARIO and write them as CSV.
 
+    The placement satisfies every clause of the scenario's sampled paths; --guarantee EPS
+    extends it until fresh paths of the same generator show that at most EPS of them exceed
+    xi (with --confidence).
+
     Exit code 0 with a placement, 1 when the solver returns none, 4 when --miss-prob finds
-    no safe cover factor (the best placement tried is still written, marked NOT_FOUND).
+    no safe cover factor (the best placement tried is still written, marked NOT_FOUND) or
+    --guarantee is not certified within --max-rounds (written, marked NOT_CERTIFIED).
     """
     set_quiet(as_json)
     if method not in METHODS:  # before the (possibly long) clause generation
@@ -133,6 +149,10 @@ def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, solver_options,
     if miss_prob is not None and (budget is not None or pareto_csv is not None):
         raise InputError("--miss-prob searches a cover factor for a full cover; it cannot be "
                          "combined with --budget or --pareto")
+    if guarantee_eps is not None and (miss_prob is not None or budget is not None
+                                      or pareto_csv is not None):
+        raise InputError("--guarantee places a full cover for the building; it cannot be "
+                         "combined with --miss-prob, --budget or --pareto")
     if solver_options and (budget is not None or pareto_csv is not None):
         raise InputError("--option: the budget mode (--budget, --pareto) takes no method "
                          "options; drop --option or --budget/--pareto")
@@ -181,6 +201,17 @@ def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, solver_options,
         outcome = res.outcome
         extra = res.summary()
         search_status = res.result.status
+    elif guarantee_eps is not None:
+        if scen.trajectories.kind == "csv":
+            fresh_scenario(scen, 1, 0)  # the clear error, before any solve
+        gres = place_with_guarantee(scen, cov, eps=guarantee_eps, confidence=confidence,
+                                    cover_n=cover_n, method=method, time_limit=time_limit,
+                                    seed=seed, options=options or None, fixed=fixed, env=env,
+                                    max_rounds=max_rounds, workers=workers,
+                                    show_progress=not as_json)
+        outcome = gres.outcome
+        extra = {"guarantee": gres.summary()}
+        search_status = "FOUND" if gres.certified else "NOT_CERTIFIED"
     else:
         outcome = place_on_coverage(cov, cover_n=cover_n, method=method, time_limit=time_limit,
                                     seed=seed, fixed=fixed, options=options or None)
@@ -197,12 +228,18 @@ def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, solver_options,
         # the search failed: every output says so, whatever the last solve's status
         summary["solve_status"] = summary["status"]
         summary["status"] = search_status
+    if cov.n_clauses == 0:
+        summary["no_clause_reason"] = _verify.no_clause_reason(scen, env)
     if pl.selected is not None and search_status != "SOLVER_FAILED":
         write_placement_csv(out, cov.candidates, pl.selected, {
             "scenario": scen.to_dict(), "method": method, "options": options,
             "cover_n": outcome.cover_n, "time_limit_s": time_limit, "seed": seed,
             "miss_prob": miss_prob,
-            "confidence": confidence if miss_prob is not None else None,
+            "confidence": confidence if (miss_prob is not None or guarantee_eps is not None)
+            else None,
+            **({"guarantee": extra["guarantee"]} if guarantee_eps is not None else {}),
+            **({"no_clause_reason": summary["no_clause_reason"]}
+               if "no_clause_reason" in summary else {}),
             "status": summary["status"], "objective": pl.objective,
             "lower_bound": pl.lower_bound, "reduction": outcome.reduction,
             "runtime_s": time.perf_counter() - t0, **fixed_info,
@@ -226,13 +263,30 @@ def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, solver_options,
                        f"marked NOT_FOUND")
         elif search_status == "SOLVER_FAILED":
             click.echo(f"{scen.name}: nothing written: {res.result.message}")
+        elif guarantee_eps is not None:
+            g = extra["guarantee"]
+            click.echo(f"{scen.name}: {n} landmarks ({g['status']}, method {method}, n = "
+                       f"{outcome.cover_n}, last solve {summary.get('solve_status', summary['status'])}); "
+                       + (f"wrote {out}" if pl.selected is not None else "nothing written"))
+            click.echo(f"  {g['statement']}")
+            click.echo(f"  sample: {g['sample_paths']} paths (seed {g['sample_seed']}); "
+                       f"{g['added_paths']} violating fresh paths added; total "
+                       f"{g['runtime_s']:.1f} s")
+            for r in g["rounds"]:
+                click.echo(f"  round {r['round']}: {r['n_markers']} markers "
+                           f"({r['markers_added']:+d}, {r['status']}, solve {r['solve_s']:.1f} s) "
+                           f"on {r['n_build_paths']} paths; check {r['check_paths']} fresh "
+                           f"paths (seed {r['check_seed']}, level {r['alpha']:.3g}): "
+                           f"{r['n_violating']} violating ({r['check_s']:.1f} s)")
         else:
             click.echo(f"{scen.name}: {n} landmarks ({summary['status']}, method {method}, "
                        f"n = {outcome.cover_n}); " + (f"wrote {out}" if pl.selected is not None
                                                       else f"nothing written: {pl.message}"))
+    if "no_clause_reason" in summary and not as_json:
+        click.echo(f"  0 clauses: {summary['no_clause_reason']['message']}")
     if pl.selected is None or search_status == "SOLVER_FAILED":
         raise SystemExit(EXIT_NO_PLACEMENT)
-    if search_status == "NOT_FOUND":
+    if search_status in ("NOT_FOUND", "NOT_CERTIFIED"):
         raise SystemExit(EXIT_NO_SAFE_COVER)
 
 

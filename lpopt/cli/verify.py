@@ -10,6 +10,7 @@ import numpy as np
 
 from .._io import atomic_files, first_line_is, guard_output, set_quiet
 from ..errors import InputError
+from ..guarantee import clopper_pearson_upper, fresh_scenario
 from ..missed import success_probability
 from ..placement import read_placement_csv
 from ..plotting import FIGURE_SUFFIXES, is_figure_file, plot_violations, save_figure
@@ -80,7 +81,17 @@ def _is_report(path) -> bool:
               help="Probability that a landmark encounter is missed (Monte Carlo).")
 @click.option("--runs", type=click.IntRange(min=0), default=0, show_default=True,
               help="Monte Carlo runs per trajectory.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Monte Carlo seed.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Monte Carlo seed; with --paths also the [trajectories] seed of the fresh "
+                   "paths.")
+@click.option("--paths", "n_paths", type=click.IntRange(min=1), default=None,
+              help="Verify on N fresh paths of the scenario's own generator ([trajectories] "
+                   "count = N, seed = --seed, sampling = 'iid': each path an independent draw) "
+                   "instead of its sampled paths, and bound the probability that a random "
+                   "path of the generator exceeds xi (one-sided Clopper-Pearson).")
+@click.option("--confidence", type=click.FloatRange(0, 1, min_open=True, max_open=True),
+              default=0.95, show_default=True,
+              help="Confidence of the --paths upper bound.")
 @click.option("--cover", "cover_n", type=click.IntRange(min=1), default=None,
               help="Cover factor the placement was made for, for 1 - zeta next to the Monte "
                    "Carlo (default: from the placement's .meta.json, else 1).")
@@ -95,15 +106,23 @@ def _is_report(path) -> bool:
               help="Verify even when the placement's .meta.json names another scenario, "
                    "building, sensor configuration or bound.")
 @_JSON
-def verify_cmd(scenario, placement, rgbd, miss_prob, runs, seed, cover_n, report, plot, force,
-               as_json):
+def verify_cmd(scenario, placement, rgbd, miss_prob, runs, seed, n_paths, confidence, cover_n,
+               report, plot, force, as_json):
     """Run the full EKF with the landmarks of PLACEMENT along every trajectory of SCENARIO.
+
+    Without --paths the trajectories are the scenario's own: for a placement made from them
+    this shows that it holds on its sample, not beyond it. --paths N --seed S draws N fresh
+    paths of the same generator (same building, sensors and bound: no --force needed) and
+    bounds the violation probability of a random path of that generator.
 
     Exit code 0 when every trajectory stays within xi with every detection made, 3 when some
     trajectory exceeds it (they are listed in --json and --report), 2 on bad input.
     """
     set_quiet(as_json)
     scen = _scenario(scenario, rgbd)
+    sample = scen
+    if n_paths is not None:
+        scen = fresh_scenario(scen, n_paths, seed)
     if report is not None:
         guard_output(report, option="--report", suffixes=(".csv",),
                      inputs=[*scenario_input_files(scen), placement, meta_path(placement)],
@@ -114,7 +133,7 @@ def verify_cmd(scenario, placement, rgbd, miss_prob, runs, seed, cover_n, report
                              report], same_kind=is_figure_file, force=force)
     meta = None if force else _placement_meta(placement)
     if meta is not None and isinstance(meta.get("scenario"), dict):
-        why = scenario_mismatch(meta["scenario"], scen)
+        why = scenario_mismatch(meta["scenario"], sample)
         if why:
             raise InputError(f"placement {placement}: {why}; verify it on the scenario it was "
                              f"made for, or pass --force")
@@ -141,11 +160,24 @@ def verify_cmd(scenario, placement, rgbd, miss_prob, runs, seed, cover_n, report
     summary["min_success_zeta"] = float(success.min()) if success.size else 1.0
     summary["violating"] = res.violations()
     summary["n_markers_outside"] = int(outside.sum())
+    made_from = _made_from_these_paths(meta, scen)
+    summary["paths"] = "fresh" if n_paths is not None else "scenario"
+    summary["made_from_these_paths"] = made_from
+    fresh = None
+    if n_paths is not None:
+        k, n = res.n_violating, len(res.trajectories)
+        fresh = {"n_paths": n, "seed": seed, "n_violating": k, "confidence": confidence,
+                 "upper_bound": clopper_pearson_upper(k, n, confidence),
+                 "distribution": (f"paths of [trajectories] kind = "
+                                  f"{scen.trajectories.kind!r}, sampling = 'iid' (each an "
+                                  f"independent draw of {sample.name}'s generator; every "
+                                  f"detection made)")}
+        summary["fresh_paths"] = fresh
     if report is not None:
         _write_report(report, res, {
             "scenario": scen.to_dict(), "placement": str(placement), "miss_prob": miss_prob,
             "runs": runs, "seed": seed, "cover_n": cover_n, "xi_m": res.xi_m,
-            "n_violating": res.n_violating})
+            "n_violating": res.n_violating, "fresh_paths": fresh})
         summary["report"] = str(report)
     if plot is not None:
         save_figure(plot_violations(env, xy, res.violations(), xi_m=res.xi_m), plot)
@@ -172,8 +204,33 @@ def verify_cmd(scenario, placement, rgbd, miss_prob, runs, seed, cover_n, report
         if res.n_violating > 10:
             click.echo(f"  ... and {res.n_violating - 10} more"
                        + (f" (all in {report})" if report else " (--report FILE lists all)"))
+        if fresh is not None:
+            click.echo(f"fresh paths: {fresh['n_violating']} of {fresh['n_paths']} (seed "
+                       f"{seed}) above xi; with confidence {confidence:g}, at most "
+                       f"{fresh['upper_bound']:.4g} of {sample.name}'s generator's paths exceed "
+                       f"xi (one-sided Clopper-Pearson; the paths are i.i.d. draws of "
+                       f"[trajectories] kind = {scen.trajectories.kind!r})")
+        elif made_from:
+            click.echo(f"note: these are the {len(res.trajectories)} paths the placement was "
+                       f"made from, so this shows it holds on its sample only; "
+                       f"--paths N --seed S checks it on fresh paths of the same generator",
+                       err=True)
     if res.n_violating:
         raise SystemExit(EXIT_VIOLATIONS)
+
+
+def _made_from_these_paths(meta: dict | None, scen) -> bool:
+    """Did the placement's sidecar record exactly these trajectories (its sample)?"""
+    made = (meta or {}).get("scenario")
+    if not isinstance(made, dict):
+        return False
+    here = scen.to_dict()["trajectories"]
+    there = dict(made.get("trajectories") or {})
+    if there.get("path"):
+        there["path"] = Path(str(there["path"])).name
+    if here.get("path"):
+        here = {**here, "path": Path(str(here["path"])).name}
+    return there == here
 
 
 def _placement_meta_quiet(placement) -> dict | None:

@@ -54,6 +54,10 @@ HIGHS_OPTIONS = {
     "lagrangian_iterations": "warm_start='lagrangian' without a time limit: its subgradient "
                              "iteration budget, an integer >= 1 (default 2000)",
     "mip_rel_gap": "relative gap at which HiGHS stops (default 0: prove optimality)",
+    "warm_columns": "columns (0-based, of the problem solved) to start from, completed by the "
+                    "greedy rule where they leave a row short; used instead of the greedy "
+                    "warm start when that is cheaper (lpopt place --guarantee passes the "
+                    "previous round's placement)",
     "certify_gap": "first solve to this relative gap, in (mip_rel_gap, 1) (HiGHS then prunes "
                    "every node that cannot beat the incumbent by more than it, so the gap is "
                    "certified far sooner than optimality), then go on to mip_rel_gap in the "
@@ -182,6 +186,12 @@ def highs(problem: CoverageProblem, *, time_limit=None, seed=None, options=None)
             if n_open == 0:
                 warm = picks
                 info["warm_start_objective"] = float(problem.costs[picks].sum())
+        given = _warm_columns(problem, opts.get("warm_columns"))
+        if given is not None and (warm is None or problem.costs[given].sum()
+                                  < problem.costs[warm].sum()):
+            warm = given
+            info["warm_start"] = "warm_columns"
+            info["warm_start_objective"] = float(problem.costs[given].sum())
         res = _highs_with_retry(problem, time_limit=time_limit, seed=seed,
                                 mip_rel_gap=first_gap, warm=warm, write_model=write_model,
                                 info=info, t0=t0, lp_algorithm=lp_algorithm,
@@ -191,6 +201,27 @@ def highs(problem: CoverageProblem, *, time_limit=None, seed=None, options=None)
     return _prove_after_certify(problem, res, time_limit=time_limit, seed=seed,
                                 mip_rel_gap=mip_rel_gap, t0=t0, lp_algorithm=lp_algorithm,
                                 watchdog=watchdog)
+
+
+def _warm_columns(problem: CoverageProblem, given) -> np.ndarray | None:
+    """``options['warm_columns']`` checked and completed greedily into a feasible placement
+    (None when not given, or when no completion covers every row)."""
+    if given is None:
+        return None
+    try:
+        cols = np.unique(np.asarray(given, dtype=np.int64).reshape(-1))
+    except (TypeError, ValueError):
+        raise InputError(f"options['warm_columns']: must be a list of column indices, "
+                         f"got {given!r:.80}") from None
+    if cols.size and (cols[0] < 0 or cols[-1] >= problem.n_cols):
+        raise InputError(f"options['warm_columns']: column indices must lie in "
+                         f"[0, {problem.n_cols}), got {cols[0]}..{cols[-1]}")
+    mask = np.zeros(problem.n_cols, dtype=bool)
+    mask[cols] = True
+    picks, n_open = greedy_order(problem, mask)
+    if n_open:
+        return None
+    return np.unique(np.concatenate([cols, picks]))
 
 
 def _prove_after_certify(problem, first: Placement, *, time_limit, seed, mip_rel_gap, t0,
