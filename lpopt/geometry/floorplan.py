@@ -93,6 +93,23 @@ WALL_TOLERANCE_M = 0.5
 #: units per metre of length [m].
 OPENING_TOLERANCE_M = 0.05
 _ON_WALL_M = 1e-7  # a wall piece this close to the free-space boundary lies on it
+#: Free space a loader drops (pieces cut off from the main one) is a warning from this area
+#: [m^2] or this fraction of the free area (kept plus dropped) on; less is information.
+DROPPED_WARN_M2 = 10.0
+DROPPED_WARN_FRACTION = 0.01
+
+
+def dropped_log_level(dropped_m2: float, total_m2: float) -> int:
+    """``logging.WARNING`` when dropping ``dropped_m2`` of ``total_m2`` free space is
+    material (:data:`DROPPED_WARN_M2`, :data:`DROPPED_WARN_FRACTION`), else ``INFO``.
+
+    Parameters
+    ----------
+    dropped_m2, total_m2 : float
+        Dropped free area and all free area before dropping [m^2].
+    """
+    material = dropped_m2 >= DROPPED_WARN_M2 or dropped_m2 >= DROPPED_WARN_FRACTION * total_m2
+    return logging.WARNING if material and dropped_m2 > 0 else logging.INFO
 
 
 @dataclass(frozen=True)

@@ -61,7 +61,7 @@ from shapely.geometry import LineString, Polygon
 from shapely.validation import explain_validity
 
 from ..errors import InputError
-from .floorplan import FloorPlan, Room, _cut_openings, _polygonal
+from .floorplan import FloorPlan, Room, _cut_openings, _polygonal, dropped_log_level
 from .trajectories import LaneGraph
 
 __all__ = ["WALL_THICKNESS_M", "rmf_levels", "load_rmf_building"]
@@ -294,10 +294,14 @@ def load_rmf_building(path: str | Path, level: str = "", *,
         dropped.append({"area_m2": round(float(g.area), 3), "x_m": round(p.x, 3),
                         "y_m": round(p.y, 3)})
     if dropped:
-        log.info("%s: %d free pieces cut off by walls are dropped (%.1f m^2; closed rooms, "
-                 "pillars): %s", where, len(dropped), sum(d["area_m2"] for d in dropped),
-                 ", ".join(f"{d['area_m2']:g} m^2 at ({d['x_m']:g}, {d['y_m']:g})"
-                           for d in dropped[:8]) + (" ..." if len(dropped) > 8 else ""))
+        area = float(sum(g.area for g in parts[1:]))
+        total = area + float(free.area)
+        # a warning from 10 m^2 or 1 % of the free area on (a closet), else information
+        log.log(dropped_log_level(area, total),
+            "%s: %d free pieces cut off by walls are dropped (%.1f m^2, %.1f%% of the free "
+            "area; closed rooms, pillars): %s", where, len(dropped), area, 100 * area / total,
+            ", ".join(f"{d['area_m2']:g} m^2 at ({d['x_m']:g}, {d['y_m']:g})"
+                      for d in dropped[:8]) + (" ..." if len(dropped) > 8 else ""))
 
     waypoints = [(n, i) for i, n in enumerate(raw.names) if n]
     rooms, room_wps = _rooms(level, floors, floor_union, wall_segs, door_segs, free, xy,

@@ -41,7 +41,7 @@ from shapely.geometry import MultiPolygon, Polygon
 
 from .._io import atomic_open
 from ..errors import InputError
-from .floorplan import FloorPlan, Room, boundary_segments
+from .floorplan import FloorPlan, Room, boundary_segments, dropped_log_level
 
 __all__ = ["OccupancyGrid", "read_pnm", "read_pgm", "write_pgm", "read_ros_map", "write_ros_map",
            "clean_free_mask", "segment_rooms", "mask_to_polygon", "load_ros_map"]
@@ -385,8 +385,12 @@ def _disk(radius_px: int) -> np.ndarray:
 
 
 def clean_free_mask(free: np.ndarray, resolution_m: float, *, walker_width_m: float = 0.6,
-                    min_obstacle_area_m2: float = 0.1) -> np.ndarray:
+                    min_obstacle_area_m2: float = 0.1, where: str = "free mask") -> np.ndarray:
     """Remove laser spikes and clutter from a free mask; keep the main free component.
+
+    The free components other than the largest (after the opening) are dropped: logged
+    with their count and area, as a warning when the area is material (10 m^2 or 1 % of the
+    opened free area, :func:`lpopt.geometry.floorplan.dropped_log_level`).
 
     Parameters
     ----------
@@ -397,6 +401,8 @@ def clean_free_mask(free: np.ndarray, resolution_m: float, *, walker_width_m: fl
         Free regions narrower than this disc diameter are removed [m].
     min_obstacle_area_m2 : float, optional
         Obstacles (holes of the free space) smaller than this are filled [m^2].
+    where : str, optional
+        What the mask is, for the log message (e.g. the map file).
 
     Returns
     -------
@@ -413,7 +419,16 @@ def clean_free_mask(free: np.ndarray, resolution_m: float, *, walker_width_m: fl
         return mask
     sizes = np.bincount(labels.ravel())
     sizes[0] = 0
-    mask = labels == int(np.argmax(sizes))
+    keep = int(np.argmax(sizes))
+    mask = labels == keep
+    if n > 1:
+        px = resolution_m ** 2
+        dropped = (int(sizes.sum()) - int(sizes[keep])) * px
+        log.log(dropped_log_level(dropped, float(sizes.sum()) * px),
+                "%s: %d free components apart from the largest are dropped (%.1f m^2, %.1f%% "
+                "of the free area after removing regions narrower than walker_width_m = %g m)",
+                where, n - 1, dropped, 100 * dropped / (float(sizes.sum()) * px),
+                walker_width_m)
     if min_obstacle_area_m2 > 0:
         holes, nh = ndimage.label(~mask)
         if nh:
@@ -650,7 +665,8 @@ def load_ros_map(yaml_path: str | Path, *, name: str | None = None, walker_width
     res = grid.resolution_m
     raw_free_px = int(grid.free.sum())
     mask = clean_free_mask(grid.free, res, walker_width_m=walker_width_m,
-                           min_obstacle_area_m2=min_obstacle_area_m2)
+                           min_obstacle_area_m2=min_obstacle_area_m2,
+                           where=f"ROS map {str(grid.path)!r}")
     if not mask.any():
         raise InputError(f"map {str(grid.path)!r} has no free region wider than the walker "
                          f"(walker_width_m={walker_width_m}); raw free pixels: {raw_free_px}")

@@ -1028,13 +1028,22 @@ class _RoomWalker:
                                                                   else ""))
 
 
+#: Reasons a room path is rejected, as the warnings word them.
+_WHY = {"unreachable": "unreachable", "clearance": "clearance", "turn_rate": "turn rate",
+        "rooms": "ending outside the rooms"}
+
+
+def _reasons(counts: dict) -> str:
+    return ", ".join(f"{n} {_WHY.get(k, k)}" for k, n in counts.items() if n)
+
+
 def _warn_rejections(what: str, plan: FloorPlan, draws: int, rejected: dict) -> None:
+    """Warn when more than :data:`_REJECT_WARN_FRACTION` of the draws were rejected."""
     n_rej = sum(rejected.values())
     if draws and n_rej > _REJECT_WARN_FRACTION * draws:
         log.warning("%s on %s: %d of %d draws rejected (%.0f%%: %s); the paths made are "
                     "biased towards the pairs that are easy to walk", what, plan.name, n_rej,
-                    draws, 100 * n_rej / draws,
-                    ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in rejected.items() if n))
+                    draws, 100 * n_rej / draws, _reasons(rejected))
 
 
 def _jittered_speed(rng: np.random.Generator, speed_mps: float, speed_jitter: float) -> float:
@@ -1328,8 +1337,7 @@ def route_trajectories(plan: FloorPlan, *, copies: int = 1, seed=0, speed_mps: f
         pairs = sorted({(a, b) for a, b, _ in skipped})
         log.warning("route trajectories on %s: %d of %d paths skipped (%d of %d room pairs) "
                     "after %d draws each (%s): %s", plan.name, len(skipped), n_pairs * copies,
-                    len(pairs), n_pairs, max_tries,
-                    ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in kinds.items()),
+                    len(pairs), n_pairs, max_tries, _reasons(kinds),
                     "; ".join(f"{plan.rooms[a].name}->{plan.rooms[b].name}"
                               for a, b in pairs[:5]) + (" ..." if len(pairs) > 5 else ""))
     if not out:
