@@ -156,6 +156,16 @@ def rotation_blocks(theta: np.ndarray) -> np.ndarray:
     return T
 
 
+@functools.lru_cache(maxsize=32)
+def _reset_base(robot, noise, camera) -> np.ndarray:
+    """P_reset at heading 0 for these (frozen, hashable) config sections, solved once: the
+    verifier asks for it once per trajectory, and each solve is a discrete Riccati equation
+    (about 40 ms)."""
+    base = reset_covariance(robot, noise, camera, theta=0.0)
+    base.setflags(write=False)
+    return base
+
+
 def reset_covariances(theta: np.ndarray, robot, noise, camera, *, base=None) -> np.ndarray:
     """P_reset at every heading in ``theta`` (K,), shape (K, 5, 5).
 
@@ -165,7 +175,7 @@ def reset_covariances(theta: np.ndarray, robot, noise, camera, *, base=None) -> 
     block rotated by theta.
     """
     if base is None:
-        base = reset_covariance(robot, noise, camera, theta=0.0)
+        base = _reset_base(robot, noise, camera)
     T = rotation_blocks(np.asarray(theta, dtype=float))
     return T @ base @ T.transpose(0, 2, 1)
 
