@@ -26,6 +26,7 @@ from __future__ import annotations
 import os
 import sys
 import threading
+from multiprocessing import process, spawn, util
 from pathlib import Path
 
 __all__ = ["LPOPT_ROOT", "child_command", "clean_sys_path", "isolate_multiprocessing"]
@@ -71,8 +72,6 @@ def isolate_multiprocessing() -> None:
     with _lock:
         if _installed:
             return
-        from multiprocessing import process, spawn, util
-
         flags = util._args_from_interpreter_flags
         preparation = spawn.get_preparation_data
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from dataclasses import dataclass
@@ -14,7 +15,8 @@ from ._io import atomic_path
 from .errors import InputError
 from .problem import CoverageProblem
 
-__all__ = ["LoadedProblem", "save_problem", "load_problem", "is_coverage_file", "NPZ_FORMAT"]
+__all__ = ["LoadedProblem", "save_problem", "load_problem", "is_coverage_file", "NPZ_FORMAT",
+           "arrays_digest", "has_digest"]
 
 #: Value of the ``format`` key in every coverage ``.npz`` written by :func:`save_problem`.
 NPZ_FORMAT = "lpopt-coverage-1"
@@ -30,7 +32,24 @@ class LoadedProblem:
 
 
 _EXTRA_PREFIX = "extra__"
+#: Key of the content digest (:func:`arrays_digest` of every other key) in the ``.npz``.
+_DIGEST_KEY = "digest"
 _REQUIRED_KEYS = ("format", "shape", "indptr", "indices", "need", "costs", "name", "meta")
+
+
+def arrays_digest(arrays: dict) -> str:
+    """SHA-256 (hex) of named arrays: every name, dtype, shape and the bytes, in name order.
+
+    The ``.npz`` files :func:`save_problem` writes carry it under ``digest``, and
+    :func:`load_problem` recomputes it, so an entry whose arrays were edited (a clause
+    changed, a cost rewritten, the shapes kept valid) is told from the one that was written.
+    """
+    h = hashlib.sha256(b"lpopt-arrays-1")
+    for key in sorted(arrays):
+        arr = np.ascontiguousarray(np.asarray(arrays[key]))
+        h.update(json.dumps([key, arr.dtype.str, list(arr.shape)]).encode())
+        h.update(arr.tobytes())
+    return h.hexdigest()
 
 
 def save_problem(path: str | os.PathLike, problem: CoverageProblem, *,
@@ -69,19 +88,19 @@ def save_problem(path: str | os.PathLike, problem: CoverageProblem, *,
     except (TypeError, ValueError) as exc:
         raise InputError(f"meta: must be JSON-serialisable, got {exc}") from exc
     path = Path(path)
+    arrays.update(
+        format=np.array(NPZ_FORMAT),
+        shape=np.array(problem.matrix.shape, dtype=np.int64),
+        indptr=problem.matrix.indptr,
+        indices=problem.matrix.indices,
+        need=problem.need,
+        costs=problem.costs,
+        name=np.array(problem.name),
+        meta=np.array(meta_json),
+    )
+    arrays[_DIGEST_KEY] = np.array(arrays_digest(arrays))
     with atomic_path(path, suffix=".npz") as tmp:
-        np.savez_compressed(
-            tmp,
-            format=np.array(NPZ_FORMAT),
-            shape=np.array(problem.matrix.shape, dtype=np.int64),
-            indptr=problem.matrix.indptr,
-            indices=problem.matrix.indices,
-            need=problem.need,
-            costs=problem.costs,
-            name=np.array(problem.name),
-            meta=np.array(meta_json),
-            **arrays,
-        )
+        np.savez_compressed(tmp, **arrays)
     return path
 
 
@@ -93,6 +112,8 @@ def load_problem(path: str | os.PathLike) -> LoadedProblem:
     InputError
         If the file is missing or not an npz, a key is missing or has the wrong shape or
         type, or the metadata is not valid JSON; the message names the file and the key.
+        If the content digest the file carries (``digest``, :func:`arrays_digest`; files
+        written before it have none) is not that of its arrays.
     """
     path = Path(path)
     if not path.is_file():
@@ -106,6 +127,13 @@ def load_problem(path: str | os.PathLike) -> LoadedProblem:
         if key not in data:
             raise InputError(f"{path}: missing key {key!r} (an lpopt coverage .npz has "
                              f"{', '.join(_REQUIRED_KEYS)})")
+    digest = data.pop(_DIGEST_KEY, None)
+    if digest is not None:
+        want = arrays_digest(data)
+        if digest.shape != () or str(digest) != want:
+            raise InputError(f"{path}: key 'digest' is not the content digest of the file's "
+                             f"arrays (the file was edited or damaged): stored "
+                             f"{str(digest)[:16]!r}..., arrays {want[:16]!r}...")
     fmt = str(data["format"])
     if fmt != NPZ_FORMAT:
         raise InputError(f"{path}: key 'format' must be {NPZ_FORMAT!r}, got {fmt!r}")
@@ -139,6 +167,15 @@ def load_problem(path: str | os.PathLike) -> LoadedProblem:
         raise InputError(f"{path}: {exc}") from exc
     extras = {k[len(_EXTRA_PREFIX):]: v for k, v in data.items() if k.startswith(_EXTRA_PREFIX)}
     return LoadedProblem(problem=problem, extras=extras, meta=meta)
+
+
+def has_digest(path) -> bool:
+    """Whether the ``.npz`` at ``path`` carries a content digest (reads only that key)."""
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            return _DIGEST_KEY in npz.files
+    except Exception:  # noqa: BLE001 - unreadable: load_problem names the reason
+        return False
 
 
 def is_coverage_file(path) -> bool:

@@ -153,7 +153,8 @@ def test_coverage_file_with_wrong_array_shape_is_rebuilt(work):
     np.savez_compressed(path, **data)
     r = _lpopt("place", d / "mini.toml", "--no-rgbd", "--out", d / "p.csv", "--json", env=env)
     assert r.returncode == 0, r.stderr
-    assert json.loads(r.stdout)["n_selected"] == want and "shape" in r.stderr
+    # caught by its content digest (issue 29) before its shapes are looked at
+    assert json.loads(r.stdout)["n_selected"] == want and "digest" in r.stderr
 
 
 def test_cached_placement_missing_a_landmark_is_not_trusted(work, caplog):

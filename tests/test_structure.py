@@ -18,7 +18,8 @@ ROOT = Path(__file__).resolve().parents[1] / "lpopt"
 #: Bottom to top; a name ending in ".*" stands for a package and all its modules.
 LAYERS = [
     ("core", ["lpopt", "lpopt.errors", "lpopt._io", "lpopt._lazy", "lpopt.checks",
-              "lpopt.config", "lpopt.provenance", "lpopt.cluster"]),
+              "lpopt.config", "lpopt.provenance", "lpopt.cluster",
+              "lpopt._isolate"]),
     ("problem", ["lpopt.problem", "lpopt.reduce", "lpopt.problem_io", "lpopt.orlib",
                  "lpopt.zeta"]),
     ("solvers", ["lpopt.solvers.*"]),
@@ -27,7 +28,7 @@ LAYERS = [
     ("sensors", ["lpopt.sensors.*"]),
     ("clauses", ["lpopt._kernels", "lpopt.coverage", "lpopt.cache"]),
     ("analysis", ["lpopt.missed", "lpopt.verify"]),
-    ("facade", ["lpopt.placement", "lpopt.budget"]),
+    ("facade", ["lpopt.placement", "lpopt.budget", "lpopt.guarantee"]),
     ("outputs", ["lpopt.plotting", "lpopt.tables", "lpopt.markers", "lpopt.pareto_figure"]),
     ("cli", ["lpopt.cli.*", "lpopt.__main__"]),
 ]
