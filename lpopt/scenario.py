@@ -163,7 +163,7 @@ class TrajectoriesConfig(_Section):
                             "waypoints"))
     count: int = _f(100, "number of trajectories (straight: even unless sampling = iid; "
                     "routes: ignored, the number is room pairs x copies; waypoints: ignored, "
-                    "paths in the file x copies)", "seed Sec. IV: 100 in the "
+                    "paths in the file x copies, unless sampling = iid: the number of draws)", "seed Sec. IV: 100 in the "
                     "corridor, 1000 in the building", lo=0)
     seed: int = _f(0, "seed of the room pairs and start/end points (lanes: of the order of "
                    "the waypoint pairs; routes: of the start/end cells and speeds; straight: "
@@ -198,8 +198,8 @@ class TrajectoriesConfig(_Section):
                        "lateral offset uniform on [clearance_m, width - clearance_m]; "
                        "rooms and routes: an ordered pair of distinct reachable rooms, "
                        "uniform, then start and end cells uniform in those rooms; lanes: a "
-                       "usable route, uniform, with replacement; waypoints: a path of the "
-                       "file, uniform, with a fresh jitter_m offset; not for csv)",
+                       "usable route, uniform, with replacement; waypoints: count draws of a "
+                       "path of the file, uniform, with a fresh jitter_m offset; not for csv)",
                        "chosen: default keeps every existing scenario's paths; iid for "
                        "binomial (Clopper-Pearson) bounds, which need independent paths",
                        choices=("default", "iid"))
@@ -646,7 +646,8 @@ def make_trajectories(plan, cfg: TrajectoriesConfig, robot: RobotConfig) -> tupl
                                       max_turn_rate_radps=cfg.max_turn_rate_radps,
                                       jitter_m=cfg.jitter_m, copies=cfg.copies, seed=cfg.seed,
                                       default_weight=cfg.weight, plan=plan,
-                                      sampling=cfg.sampling)
+                                      sampling=cfg.sampling,
+                                      count=cfg.count if cfg.sampling == "iid" else None)
     else:
         trajs = load_trajectories_csv(cfg.path, ts_s=robot.ts_s, plan=plan,
                                       default_weight=cfg.weight)

@@ -235,6 +235,10 @@ def test_iid_waypoints_draw_paths_with_fresh_jitter(tmp_path):
     ys = [t.xy[0, 1] for t in iid if t.name.startswith("p#")]
     assert all(abs(y - 1.0) <= 0.2 + 1e-9 for y in ys) and len(set(ys)) == len(ys)
     assert _same(iid, waypoint_trajectories(csv, seed=4, sampling="iid", **kw))
+    seven = waypoint_trajectories(csv, seed=4, sampling="iid", count=7, **kw)
+    assert _same(seven, iid[:7])  # count draws; the draws are sequential
+    with pytest.raises(InputError, match="count must be an integer >= 1, got 0"):
+        waypoint_trajectories(csv, seed=4, sampling="iid", count=0, **kw)
     assert not _same(iid, waypoint_trajectories(csv, seed=5, sampling="iid", **kw))
 
 
@@ -263,4 +267,6 @@ def test_default_sampling_is_the_designs(name, count):
                                  scen.robot)
     assert _same(got, explicit)
     iid = make_trajectories(plan, dataclasses.replace(cfg, sampling="iid"), scen.robot)
-    assert len(iid) == len(got) and not _same(iid, got)
+    # iid makes `count` paths (waypoints' default design makes paths x copies instead)
+    assert len(iid) == (cfg.count if cfg.kind == "waypoints" else len(got))
+    assert not _same(iid, got)

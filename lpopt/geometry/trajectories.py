@@ -1878,8 +1878,8 @@ def _jitter_polyline(poly: np.ndarray, offset_m: float) -> np.ndarray:
 def waypoint_trajectories(path: str | Path, *, speed_mps: float, ts_s: float,
                           max_turn_rate_radps: float, jitter_m: float = 0.0, copies: int = 1,
                           seed=0, default_weight: float = 1.0,
-                          plan: FloorPlan | None = None,
-                          sampling: str = "default") -> tuple[Trajectory, ...]:
+                          plan: FloorPlan | None = None, sampling: str = "default",
+                          count: int | None = None) -> tuple[Trajectory, ...]:
     """Trajectories the unicycle can follow, from waypoints or logged odometry in a CSV.
 
     Parameters
@@ -1909,11 +1909,13 @@ def waypoint_trajectories(path: str | Path, *, speed_mps: float, ts_s: float,
         When given, every trajectory must stay in its free space
         (:func:`check_in_free_space`); start and end rooms are set.
     sampling : {"default", "iid"}
-        ``"default"``: ``copies`` trajectories of every path, in file order. ``"iid"``: as
-        many trajectories (paths in the file x ``copies``), each a uniformly drawn path of
-        the file (with replacement) with its own sideways offset draw, named
-        ``<name>#<k>`` (k the trajectory's index); without ``jitter_m`` the draws repeat
-        the file's paths exactly.
+        ``"default"``: ``copies`` trajectories of every path, in file order. ``"iid"``:
+        ``count`` trajectories, each a uniformly drawn path of the file (with replacement)
+        with its own sideways offset draw, named ``<name>#<k>`` (k the trajectory's index);
+        without ``jitter_m`` the draws repeat the file's paths exactly.
+    count : int, optional
+        ``sampling = "iid"``: number of draws (>= 1; default: paths in the file x
+        ``copies``). Unused by ``"default"``.
 
     Returns
     -------
@@ -1948,6 +1950,10 @@ def waypoint_trajectories(path: str | Path, *, speed_mps: float, ts_s: float,
     if isinstance(copies, bool) or not isinstance(copies, int) or copies < 1:
         raise InputError(f"copies must be an integer >= 1, got {copies!r}")
     sampling = check_sampling(sampling)
+    if count is not None and (isinstance(count, bool) or not isinstance(count, int)
+                              or count < 1):
+        raise InputError(f"waypoint trajectories: count must be an integer >= 1, got "
+                         f"{count!r}")
     where = f"waypoint CSV {str(path)!r}"
     fh = _open_csv(path, where)
     groups: dict[str, list] = {}
@@ -2055,7 +2061,7 @@ def waypoint_trajectories(path: str | Path, *, speed_mps: float, ts_s: float,
             for c in range(copies):
                 follow(poly, speed, ds, name if copies == 1 else f"{name}#{c}", weight)
     if sampling == "iid":
-        for k in range(len(prepared) * copies):
+        for k in range(len(prepared) * copies if count is None else count):
             name, poly, speed, weight, ds = prepared[int(rng.integers(len(prepared)))]
             follow(poly, speed, ds, f"{name}#{k}", weight)
     if jitter_m == 0:
