@@ -32,7 +32,7 @@ from .highs import HIGHS_OPTIONS, highs
 from .ilp import ILP_OPTIONS, ilp
 from .lagrangian import LAGRANGIAN_OPTIONS, lagrangian
 from .lpround import LPROUND_OPTIONS, lp_round
-from .result import Placement, Status, covers_all, make_placement
+from .result import Placement, Status, covers_all, make_placement, proven_by_bound
 
 __all__ = ["solve", "Placement", "Status", "METHODS", "Method"]
 
@@ -133,6 +133,75 @@ def _greedy_fallback(problem: CoverageProblem, result: Placement) -> Placement:
                           info={**result.info, "fallback": "greedy"})
 
 
+#: Methods that solve LPs or MIPs (HiGHS, with absolute tolerances near 1e-6 to 1e-7):
+#: their costs are scaled before the solve (:func:`cost_scale`).
+SCALED_METHODS = frozenset({"highs", "ilp", "lp-round", "lagrangian"})
+#: Largest cost a method of :data:`SCALED_METHODS` is handed unscaled.
+_MAX_UNSCALED = 2.0 ** 24
+
+
+def cost_scale(problem: CoverageProblem) -> float:
+    """The power of 2 the costs are multiplied by before an LP or MIP solve (1: none).
+
+    HiGHS's tolerances (``mip_abs_gap``, primal and dual feasibility) are absolute: below
+    about 1e-5 per column every placement is within them of the optimum, and HiGHS proves
+    "optimal" placements several times the optimum (issue 29). Costs whose largest is below
+    1 or above 2^24 are scaled so that the largest lies in [1, 2). A power of 2 scales every
+    cost, sum and bound exactly, so the placement's objective on the scaled costs is its
+    objective on the original ones times the scale, and the bound scales back exactly.
+    """
+    if problem.n_cols == 0:
+        return 1.0
+    top = float(problem.costs.max())
+    if 1.0 <= top <= _MAX_UNSCALED:
+        return 1.0
+    return math.ldexp(1.0, 1 - math.frexp(top)[1])
+
+
+def _scaled_back(problem: CoverageProblem, result: Placement, scale: float) -> Placement:
+    """A result on the costs times ``scale``, in the original costs."""
+    lower = None if result.lower_bound is None else result.lower_bound / scale
+    info = {**result.info, "cost_scale": scale}
+    if "raw_lower_bound" in info:
+        info["raw_lower_bound"] = info["raw_lower_bound"] / scale
+    if result.selected is None:
+        return dataclasses.replace(result, lower_bound=lower, info=info)
+    out = make_placement(problem, result.selected, result.status, lower_bound=lower,
+                         message=result.message, info=info)
+    return out
+
+
+def _checked_claim(problem: CoverageProblem, result: Placement, method: str) -> Placement:
+    """``result`` with an OPTIMAL claim kept only when it holds on ``problem``'s costs (the
+    costs the method saw: the original ones times a power of 2, so the check is the same).
+
+    The objective is recomputed from the costs of the placement; OPTIMAL stays only when
+    the bound proves it (:func:`~lpopt.solvers.result.proven_by_bound`) and does not exceed
+    it beyond rounding (a bound above the cost of a feasible placement is no bound: it is
+    dropped and the placement is FEASIBLE).
+    """
+    if result.selected is None or result.status is not Status.OPTIMAL:
+        return result
+    objective = float(problem.costs[np.asarray(result.selected, dtype=np.int64)].sum())
+    raw = result.info.get("raw_lower_bound", result.lower_bound)
+    lower = result.lower_bound
+    why = None
+    if lower is None:
+        return result
+    if raw is not None and raw - objective > 1e-6 * abs(objective):
+        why = (f"its bound {raw:.9g} exceeds the cost {objective:.9g} of its own placement; "
+               f"bound dropped")
+        lower = None
+    elif not proven_by_bound(problem, objective, lower):
+        why = f"its bound {lower:.9g} does not prove the cost {objective:.9g}"
+    if why is None:
+        return result
+    logger.warning("method %s claimed OPTIMAL, but %s: reported FEASIBLE", method, why)
+    return make_placement(problem, result.selected, Status.FEASIBLE, lower_bound=lower,
+                          message=f"not proven optimal: {why}",
+                          info={**result.info, "optimal_claim_dropped": why})
+
+
 def solve(problem: CoverageProblem, method: str = "greedy", *, time_limit: float | None = None,
           seed: int | np.random.Generator | None = None,
           options: dict | None = None) -> Placement:
@@ -170,8 +239,14 @@ def solve(problem: CoverageProblem, method: str = "greedy", *, time_limit: float
     entry = METHODS[method]
     result = _trivial(problem)
     if result is None:
+        scale = cost_scale(problem) if method in SCALED_METHODS else 1.0
+        work = problem if scale == 1.0 else \
+            dataclasses.replace(problem, costs=problem.costs * scale)
         try:
-            result = entry.func(problem, time_limit=time_limit, seed=seed, options=options)
+            result = entry.func(work, time_limit=time_limit, seed=seed, options=options)
+            result = _checked_claim(work, result, method)  # exact on the scaled costs too
+            if scale != 1.0:
+                result = _scaled_back(problem, result, scale)
         except (InputError, SolverUnavailableError):
             raise
         except Exception as exc:  # noqa: BLE001 - a solver crash is a status, not a raise

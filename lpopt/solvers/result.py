@@ -170,12 +170,17 @@ def make_placement(problem: CoverageProblem, selected, status: Status, *,
     sel = np.unique(np.asarray(selected, dtype=np.int64))
     sel.flags.writeable = False
     objective = float(problem.costs[sel].sum())
+    info = dict(info or {})
     if lower_bound is not None:
+        if status is Status.OPTIMAL and lower_bound > objective:
+            # clipped to the objective (solver tolerances); what it was is kept, so that
+            # :func:`lpopt.solvers.solve` can tell rounding from a bound that is no bound
+            info["raw_lower_bound"] = float(lower_bound)
         lower_bound = float(min(lower_bound, objective)) if status is Status.OPTIMAL \
             else float(lower_bound)
     return Placement(sel, objective, status, lower_bound=lower_bound,
                      gap=relative_gap(objective, lower_bound), message=message,
-                     info=dict(info or {}))
+                     info=info)
 
 
 def covers_all(problem: CoverageProblem, mask: np.ndarray) -> bool:
