@@ -8,6 +8,13 @@ end of the trajectory emits nothing. An empty S means that no placement can meet
 it is kept (so every solver reports INFEASIBLE naming the row) and listed with its
 trajectory and step in :attr:`CoverageResult.empty_clauses`.
 
+That is ``[trajectories] start = "known"``. The other start assumptions (docs/model.md,
+"Where a path starts") change only the first pose and the chaining: ``marker`` (the pose is
+unknown until a sighting: the clause ``V_0``, start and stop step 0, then the usual starts),
+``given`` (``P_0`` from ``start_sigma_m`` and ``start_sigma_theta_deg``; the clause ``V_0``
+when ``f(P_0) > xi``) and ``chained`` (one walker's trips concatenated into one chain,
+:func:`chain_clauses`, P carried across the junctions).
+
 Two implementations of the same semantics live here:
 
 - :func:`trajectory_clauses` — the compiled kernel (:mod:`lpopt._kernels`): all active starts
@@ -50,12 +57,15 @@ from .problem_io import load_problem, save_problem
 from .reduce import RowMerger, merge_identical_rows, take_rows
 from .scenario import Environment, Scenario, build_environment, xi_along, zone_regions
 from .sensors.ekf import (
+    diffuse_start_covariance,
+    given_start_covariance,
+    measurement_update,
     reference_step,
     reset_covariance,
     reset_covariances,
     trajectory_states,
 )
-from .sensors.linearise import linearise
+from .sensors.linearise import concat_linearised, linearise
 from .sensors.visibility import visible_candidates
 
 __all__ = [
@@ -69,6 +79,8 @@ __all__ = [
     "clause_memory",
     "trajectory_clauses",
     "trajectory_clauses_reference",
+    "chain_clauses",
+    "chain_clauses_reference",
     "build_coverage",
     "setup_from_environment",
 ]
@@ -94,6 +106,12 @@ class SensorSetup:
     zones : tuple of (shapely geometry, float)
         The ``[[zones]]`` bounds (:func:`lpopt.scenario.zone_regions`); empty: the bound is
         ``placement.xi_m`` everywhere.
+    start : str
+        ``[trajectories] start``: ``"known"`` (P_reset at step 0), ``"marker"``, ``"given"``
+        or ``"chained"`` (docs/model.md, "Where a path starts"). A chain's first trip starts
+        as ``"known"``; the chaining itself is :class:`ClauseJob`'s.
+    start_cov : (5, 5) float64, optional
+        ``start = "given"``: P_0 (:func:`lpopt.sensors.ekf.given_start_covariance`).
     """
 
     walls: np.ndarray
@@ -105,6 +123,8 @@ class SensorSetup:
     placement: PlacementConfig
     reset_base: np.ndarray | None = None
     zones: tuple = ()
+    start: str = "known"
+    start_cov: np.ndarray | None = None
 
     @property
     def use_walls(self) -> bool:
@@ -124,9 +144,15 @@ class TrajectoryClauses:
     indptr : (S+1,) int64 and indices : (nnz,) int32
         CSR rows of the clauses (sorted candidate indices per row).
     starts, stops : (S,) int64
-        Start step q and first violating step k of each clause (S = V_{q+1} ∪ ... ∪ V_k).
+        Start step q and first violating step k of each clause (S = V_{q+1} ∪ ... ∪ V_k);
+        ``q = k = 0`` is the clause ``V_0`` of a first pose that must see a marker
+        (``start = "marker"``, or ``"given"`` with ``f(P_0) > xi``). Along a chain
+        (:func:`chain_clauses`) the steps are the chain's (``offsets``).
     n_starts : int
         Number of starts simulated (including those that reached the end).
+    offsets : (T+1,) int64, optional
+        A chain of T trips: trip j is the chain's steps ``offsets[j] .. offsets[j+1]-1``;
+        None for one trajectory.
     """
 
     indptr: np.ndarray
@@ -134,6 +160,7 @@ class TrajectoryClauses:
     starts: np.ndarray
     stops: np.ndarray
     n_starts: int
+    offsets: np.ndarray | None = None
 
     @property
     def n_clauses(self) -> int:
@@ -172,8 +199,85 @@ def _check_reset(P0: np.ndarray, xi: np.ndarray) -> None:
         )
 
 
+def _first_pose_clause(setup: SensorSetup, P0_0: np.ndarray, xi0: float):
+    """The first pose's rule (docs/model.md, "Where a path starts").
+
+    Returns ``(P, v0)``: ``P`` the covariance of the start at step 0 (None: step 0 is a
+    start only when a candidate is in view, from P_reset), and ``v0`` whether the clause
+    ``V_0`` (start and stop step 0) is emitted: ``marker`` always, ``given`` when
+    ``f(P_0) > xi``; ``known`` (and a chain's first trip) P_reset, no ``V_0``.
+    """
+    if setup.start == "marker":
+        return None, True
+    if setup.start == "given":
+        P = np.asarray(setup.start_cov, dtype=np.float64)
+        if np.sqrt(np.max(np.linalg.eigvalsh(P[:2, :2]))) > xi0:
+            return None, True
+        return P, False
+    return P0_0, False
+
+
+def _concat(parts, setup: SensorSetup):
+    """Linearisation, visible sets, starts, P_reset and bound of a chain of trips.
+
+    ``parts`` is a sequence of ``(states, ts_s)``. One part: exactly :func:`_prepare`'s
+    arrays. Several: the trips' arrays one after another, which is the junction rule
+    (docs/model.md, "Where a path starts"): ``F[0] = I`` and ``Q[0] = 0`` of every trip
+    (:func:`lpopt.sensors.linearise.linearise`), so P crosses a junction unchanged and is
+    updated with the first pose's measurements of the next trip; a junction step is a start
+    when a candidate is in view there.
+    """
+    prepared = [_prepare(states, ts_s, setup) for states, ts_s in parts]
+    xis = [setup.xi_steps(states) for states, _ in parts]
+    offsets = np.zeros(len(parts) + 1, np.int64)
+    offsets[1:] = np.cumsum([states.shape[0] for states, _ in parts])
+    if len(parts) == 1:
+        lin, vis, is_start, P0 = prepared[0]
+        return lin, vis, is_start, P0, xis[0], offsets
+    lin = concat_linearised([p[0] for p in prepared])
+    vis = sp.vstack([p[1] for p in prepared], format="csr")
+    vis.sort_indices()
+    is_start = np.diff(vis.indptr) > 0
+    is_start[0] = True  # the walker's first trip starts at a known pose
+    P0 = np.concatenate([p[3] for p in prepared])
+    return lin, vis, is_start, P0, np.concatenate(xis), offsets
+
+
+def _chain_clauses(parts, setup: SensorSetup) -> TrajectoryClauses:
+    lin, vis, is_start, P0, xi, offsets = _concat(parts, setup)
+    _check_reset(P0, xi)
+    P_first, v0 = _first_pose_clause(setup, P0[0], float(xi[0]))
+    if P_first is None:
+        is_start[0] = vis.indptr[1] > vis.indptr[0]
+    elif P_first is not P0[0]:
+        P0 = P0.copy()
+        P0[0] = P_first
+    starts, stops = _kernels.violation_steps(
+        np.ascontiguousarray(lin.F, dtype=np.float64), np.ascontiguousarray(lin.Q, dtype=np.float64),
+        np.ascontiguousarray(lin.meas_ptr, dtype=np.int64),
+        np.ascontiguousarray(lin.meas_h, dtype=np.float64).reshape(-1, 5),
+        np.ascontiguousarray(lin.meas_var, dtype=np.float64),
+        np.ascontiguousarray(P0), is_start, xi * xi,  # per step; constant without zones
+    )
+    hit = stops >= 0
+    q, k = starts[hit], stops[hit]
+    lo = q + 1
+    n_starts = int(starts.shape[0])
+    if v0:  # the clause V_0: start and stop step 0, before every other (its key is smallest)
+        q, k, lo = (np.concatenate([[0], a]).astype(np.int64) for a in (q, k, lo))
+        n_starts += 1
+    indptr, indices = _kernels.window_unions(
+        vis.indptr.astype(np.int64), vis.indices.astype(np.int64), vis.shape[1], lo, k
+    )
+    return TrajectoryClauses(indptr, indices, q, k, n_starts,
+                             None if len(parts) == 1 else offsets)
+
+
 def trajectory_clauses(states: np.ndarray, ts_s: float, setup: SensorSetup) -> TrajectoryClauses:
     """Clauses of one trajectory with the compiled batched kernel.
+
+    The first pose follows ``setup.start`` (``"chained"`` on one trajectory: ``"known"``,
+    the first trip of a walker).
 
     Parameters
     ----------
@@ -187,22 +291,94 @@ def trajectory_clauses(states: np.ndarray, ts_s: float, setup: SensorSetup) -> T
     -------
     TrajectoryClauses
     """
-    lin, vis, is_start, P0 = _prepare(states, ts_s, setup)
-    xi = setup.xi_steps(states)
-    _check_reset(P0, xi)
-    starts, stops = _kernels.violation_steps(
-        np.ascontiguousarray(lin.F, dtype=np.float64), np.ascontiguousarray(lin.Q, dtype=np.float64),
-        np.ascontiguousarray(lin.meas_ptr, dtype=np.int64),
-        np.ascontiguousarray(lin.meas_h, dtype=np.float64).reshape(-1, 5),
-        np.ascontiguousarray(lin.meas_var, dtype=np.float64),
-        np.ascontiguousarray(P0), is_start, xi * xi,  # per step; constant without zones
-    )
-    hit = stops >= 0
-    q, k = starts[hit], stops[hit]
-    indptr, indices = _kernels.window_unions(
-        vis.indptr.astype(np.int64), vis.indices.astype(np.int64), vis.shape[1], q + 1, k
-    )
-    return TrajectoryClauses(indptr, indices, q, k, int(starts.shape[0]))
+    return _chain_clauses([(states, ts_s)], setup)
+
+
+def chain_clauses(parts, setup: SensorSetup) -> TrajectoryClauses:
+    """Clauses of one walker's trips walked one after another (``start = "chained"``).
+
+    The trips are one chain (docs/model.md, "Where a path starts"): the first starts at a
+    known pose, P is carried across every junction (no prediction across the jump, the next
+    trip's first-pose measurements applied), every sighting step is a start, and a start
+    that has not exceeded xi by the end of a trip continues into the next, so a clause may
+    span trips (its window's visible sets, whichever trips they belong to).
+
+    Parameters
+    ----------
+    parts : sequence of ((K_j, 5) float64, float)
+        Nominal states and sampling period [s] of every trip, in walking order.
+    setup : SensorSetup
+
+    Returns
+    -------
+    TrajectoryClauses
+        Steps along the chain; ``offsets`` maps them to the trips.
+    """
+    parts = list(parts)
+    if not parts:
+        raise InputError("chain_clauses: a chain needs at least one trip, got none")
+    return _chain_clauses(parts, setup)
+
+
+def chain_clauses_reference(parts, setup: SensorSetup) -> TrajectoryClauses:
+    """The naive reference of :func:`chain_clauses` and of the start rules.
+
+    One start at a time over the trips in order, numpy only: every trip linearised on its
+    own, P carried across a junction by the stacked update of the next trip's first-pose
+    rows alone (no prediction), the clause a Python set union. Slow by design.
+    """
+    parts = list(parts)
+    if not parts:
+        raise InputError("chain_clauses_reference: a chain needs at least one trip, got none")
+    prepared = [_prepare(states, ts_s, setup) for states, ts_s in parts]
+    xis = [setup.xi_steps(states) for states, _ in parts]
+    for p, xi in zip(prepared, xis):
+        _check_reset(p[3], xi)
+    # every position (trip, step) of the chain, in walking order
+    pos = [(j, k) for j, (states, _) in enumerate(parts) for k in range(states.shape[0])]
+    vis_sets = [set(p[1].indices[p[1].indptr[k]:p[1].indptr[k + 1]].tolist())
+                for p in prepared for k in range(p[1].shape[0])]
+    n = len(pos)
+    rows, q_out, k_out = [], [], []
+    n_starts = 0
+    P_first, v0 = _first_pose_clause(setup, prepared[0][3][0], float(xis[0][0]))
+    if v0:
+        n_starts += 1
+        rows.append(sorted(vis_sets[0]))
+        q_out.append(0)
+        k_out.append(0)
+    for s in range(n):
+        if s == 0:
+            if P_first is None and not vis_sets[0]:
+                continue
+            P = (prepared[0][3][0] if P_first is None else P_first).copy()
+        elif vis_sets[s]:
+            j, k = pos[s]
+            P = prepared[j][3][k].copy()
+        else:
+            continue
+        n_starts += 1
+        for t in range(s + 1, n):
+            j, k = pos[t]
+            lin = prepared[j][0]
+            if k == 0:  # junction: the next trip's first-pose rows only
+                a, b = lin.meas_ptr[0], lin.meas_ptr[1]
+                P = measurement_update(P, lin.meas_h[a:b], lin.meas_var[a:b])
+            else:
+                P = reference_step(lin, P, k)
+            if np.sqrt(np.max(np.linalg.eigvalsh(P[:2, :2]))) > xis[j][k]:
+                rows.append(sorted(set().union(*vis_sets[s + 1:t + 1])))
+                q_out.append(s)
+                k_out.append(t)
+                break
+    indptr = np.zeros(len(rows) + 1, np.int64)
+    indptr[1:] = np.cumsum([len(r) for r in rows])
+    indices = np.array([j for r in rows for j in r], dtype=np.int32)
+    offsets = np.zeros(len(parts) + 1, np.int64)
+    offsets[1:] = np.cumsum([states.shape[0] for states, _ in parts])
+    return TrajectoryClauses(indptr, indices, np.array(q_out, np.int64),
+                             np.array(k_out, np.int64), n_starts,
+                             None if len(parts) == 1 else offsets)
 
 
 def trajectory_clauses_reference(states: np.ndarray, ts_s: float,
@@ -210,30 +386,10 @@ def trajectory_clauses_reference(states: np.ndarray, ts_s: float,
     """The naive reference of :func:`trajectory_clauses`: one start at a time, numpy only.
 
     Each start is propagated on its own with the stacked (matrix) Kalman update in Joseph
-    form, and the clause is a Python set union of the visible sets. Slow by design.
+    form, and the clause is a Python set union of the visible sets. Slow by design. The
+    first pose follows ``setup.start`` (:func:`chain_clauses_reference` of one trip).
     """
-    lin, vis, is_start, P0 = _prepare(states, ts_s, setup)
-    xi = setup.xi_steps(states)
-    _check_reset(P0, xi)
-    K = states.shape[0]
-    rows, q_out, k_out = [], [], []
-    n_starts = 0
-    vis_sets = [set(vis.indices[vis.indptr[k]:vis.indptr[k + 1]].tolist()) for k in range(K)]
-    for q in np.flatnonzero(is_start):
-        n_starts += 1
-        P = P0[q].copy()
-        for k in range(q + 1, K):
-            P = reference_step(lin, P, k)
-            if np.sqrt(np.max(np.linalg.eigvalsh(P[:2, :2]))) > xi[k]:
-                rows.append(sorted(set().union(*vis_sets[q + 1:k + 1])))
-                q_out.append(q)
-                k_out.append(k)
-                break
-    indptr = np.zeros(len(rows) + 1, np.int64)
-    indptr[1:] = np.cumsum([len(r) for r in rows])
-    indices = np.array([j for r in rows for j in r], dtype=np.int32)
-    return TrajectoryClauses(indptr, indices, np.array(q_out, np.int64),
-                             np.array(k_out, np.int64), n_starts)
+    return chain_clauses_reference([(states, ts_s)], setup)
 
 
 @dataclass(frozen=True)
@@ -248,6 +404,10 @@ class CoverageResult:
         Candidate coordinates [m].
     clause_trajectory, clause_start, clause_stop : (R,) int64
         For every row, the trajectory, start step and violating step of its first occurrence.
+        Start and stop 0: the first pose's clause ``V_0`` (``[trajectories] start =
+        "marker"``, or ``"given"`` when ``f(P_0) > xi``). With ``start = "chained"`` the
+        trajectory is the trip of the start, and both steps count from that trip's step 0
+        along the walker's chain, so a clause spanning trips has a stop past its trip's end.
     clause_multiplicity : (R,) int64
         How many emitted clauses the row stands for.
     n_trajectories, n_starts, n_clauses_raw : int
@@ -263,7 +423,8 @@ class CoverageResult:
     clause_traj_ptr : (R+1,) int64 and clause_traj_idx : (N,) int64
         CSR incidence of rows and trajectories: the distinct trajectories (sorted) whose
         emitted clauses a row stands for. A trajectory stays within xi exactly when every
-        row it emits is satisfied (:meth:`trajectories_within`).
+        row it emits is satisfied (:meth:`trajectories_within`). With ``start = "chained"``
+        a clause is emitted by every trip its window ``q+1 .. k`` touches.
     """
 
     problem: CoverageProblem
@@ -461,40 +622,96 @@ class ClauseJob:
 
     setup: SensorSetup
     reference: bool = False
+    #: ``start = "chained"``: the (global) indices of the trajectories that begin a walker's
+    #: chain, sorted (:meth:`lpopt.scenario.TrajectoriesConfig.chains`); None: every
+    #: trajectory is a chain of its own. A chunk must begin at a chain's first trip.
+    chain_starts: tuple | None = None
 
     def run(self, traj: Trajectory) -> TrajectoryClauses:
         """The clauses of one trajectory (its states are made here, one trajectory at a time)."""
         fn = trajectory_clauses_reference if self.reference else trajectory_clauses
         return fn(trajectory_states(traj), traj.ts_s, self.setup)
 
+    def run_chain(self, trajectories) -> TrajectoryClauses:
+        """The clauses of one walker's trips walked in order (:func:`chain_clauses`)."""
+        if len(trajectories) == 1:
+            return self.run(trajectories[0])
+        fn = chain_clauses_reference if self.reference else chain_clauses
+        return fn([(trajectory_states(t), t.ts_s) for t in trajectories], self.setup)
+
+    def _chains(self, first: int, n: int) -> list[tuple[int, int]]:
+        """Local ranges of the chains of a chunk of ``n`` trajectories from ``first``."""
+        if self.chain_starts is None:
+            return [(i, i + 1) for i in range(n)]
+        cuts = [s - first for s in self.chain_starts if first <= s < first + n]
+        if n and (not cuts or cuts[0] != 0):
+            raise ValueError(f"chunk from trajectory {first} does not begin a walker's chain "
+                             f"(chains begin at {self.chain_starts[:8]}...)")
+        return list(zip(cuts, cuts[1:] + [n]))
+
     def run_chunk(self, first: int, trajectories) -> ChunkClauses:
-        """The distinct clauses of ``trajectories``, numbered from trajectory ``first``."""
-        results = [self.run(t) for t in trajectories]
-        counts = np.array([r.n_clauses for r in results], np.int64)
-        n_raw = int(counts.sum())
-        n_starts = int(sum(r.n_starts for r in results))
+        """The distinct clauses of ``trajectories``, numbered from trajectory ``first``.
+
+        Every row is attributed to the trip of its start (``trajectory``, ``start`` and
+        ``stop`` counted from that trip's step 0, so ``stop`` passes the trip's end when the
+        clause spans trips) and, in the row-trajectory incidence, to every trip its window
+        ``q+1 .. k`` touches.
+        """
+        trajectories = list(trajectories)
+        parts = []
+        for lo, hi in self._chains(first, len(trajectories)):
+            parts.append(_attribute(self.run_chain(trajectories[lo:hi]), first + lo))
+        n_raw = int(sum(pt[0].n_clauses for pt in parts))
+        n_starts = int(sum(pt[0].n_starts for pt in parts))
         empty = []
-        for i, r in enumerate(results):
+        for r, tr, st, sp_, _, _ in parts:
             for j in np.flatnonzero(np.diff(r.indptr) == 0):
-                empty.append((first + i, int(r.starts[j]), int(r.stops[j])))
+                empty.append((int(tr[j]), int(st[j]), int(sp_[j])))
         indptr = np.zeros(n_raw + 1, np.int64)
         if n_raw:
-            indptr[1:] = np.cumsum(np.concatenate([np.diff(r.indptr) for r in results]))
-            indices = np.concatenate([r.indices for r in results]).astype(np.int32)
-            traj = np.repeat(np.arange(first, first + len(results), dtype=np.int64), counts)
-            start = np.concatenate([r.starts for r in results]).astype(np.int64)
-            stop = np.concatenate([r.stops for r in results]).astype(np.int64)
+            indptr[1:] = np.cumsum(np.concatenate([np.diff(pt[0].indptr) for pt in parts]))
+            indices = np.concatenate([pt[0].indices for pt in parts]).astype(np.int32)
+            traj = np.concatenate([pt[1] for pt in parts]).astype(np.int64)
+            start = np.concatenate([pt[2] for pt in parts]).astype(np.int64)
+            stop = np.concatenate([pt[3] for pt in parts]).astype(np.int64)
+            base = np.cumsum([0] + [pt[0].n_clauses for pt in parts])
+            pair_row = np.concatenate([pt[4] + base[i] for i, pt in enumerate(parts)])
+            pair_traj = np.concatenate([pt[5] for pt in parts]).astype(np.int64)
         else:
             indices = np.zeros(0, np.int32)
-            traj = start = stop = np.zeros(0, np.int64)
-        del results
+            traj = start = stop = pair_row = pair_traj = np.zeros(0, np.int64)
+        del parts
         keep, inverse = merge_identical_rows(indptr, indices)
         count = np.bincount(inverse, minlength=keep.shape[0]).astype(np.int64)
         sub_ptr, sub_idx = take_rows(indptr, indices, keep)
-        t_ptr, t_idx = _row_trajectories(inverse, traj, keep.shape[0])
+        t_ptr, t_idx = _row_trajectories(inverse[pair_row], pair_traj, keep.shape[0])
         return ChunkClauses(first, len(trajectories), sub_ptr, sub_idx, traj[keep],
                             start[keep], stop[keep], count, n_starts, n_raw, tuple(empty),
                             t_ptr, t_idx)
+
+
+def _attribute(r: TrajectoryClauses, first: int):
+    """``(r, trajectory, start, stop, pair_row, pair_traj)`` of a chain's clauses.
+
+    ``trajectory`` is the (global) trip of each clause's start q and ``start``, ``stop`` are
+    counted from that trip's step 0; ``(pair_row, pair_traj)`` lists every trip that the
+    window ``q+1 .. k`` (``V_0``'s: step 0) touches, per clause.
+    """
+    S = r.n_clauses
+    if r.offsets is None:
+        rows = np.arange(S, dtype=np.int64)
+        return (r, np.full(S, first, np.int64), r.starts, r.stops, rows,
+                np.full(S, first, np.int64))
+    trip_q = np.searchsorted(r.offsets, r.starts, side="right") - 1
+    lo = np.where(r.stops > r.starts, r.starts + 1, r.starts)
+    trip_lo = np.searchsorted(r.offsets, lo, side="right") - 1
+    trip_k = np.searchsorted(r.offsets, r.stops, side="right") - 1
+    span = trip_k - trip_lo + 1
+    pair_row = np.repeat(np.arange(S, dtype=np.int64), span)
+    pair_traj = (np.repeat(trip_lo, span) + np.arange(int(span.sum()))
+                 - np.repeat(np.cumsum(span) - span, span) + first)
+    off = r.offsets[trip_q]
+    return r, trip_q + first, r.starts - off, r.stops - off, pair_row, pair_traj
 
 
 def setup_from_environment(env: Environment, scenario: Scenario) -> SensorSetup:
@@ -506,7 +723,25 @@ def setup_from_environment(env: Environment, scenario: Scenario) -> SensorSetup:
         rgbd=scenario.rgbd, placement=scenario.placement,
         reset_base=reset_covariance(scenario.robot, scenario.noise, scenario.camera, theta=0.0),
         zones=zone_regions(scenario, env.plan),
+        start=scenario.trajectories.start,
+        start_cov=(given_start_covariance(scenario.trajectories.start_sigma_m,
+                                          scenario.trajectories.start_sigma_theta_deg,
+                                          scenario.robot, scenario.noise)
+                   if scenario.trajectories.start == "given" else None),
     )
+
+
+def _order_key(trajectory: np.ndarray, start: np.ndarray, stop: np.ndarray) -> np.ndarray:
+    """The merge order key of rows: by trajectory, start step, then the first pose's clause
+    ``V_0`` (start = stop = 0) before the start at step 0 (both have start 0)."""
+    trajectory, start, stop = (np.asarray(a, np.int64) for a in (trajectory, start, stop))
+    return (trajectory << 32) | (start << 1) | (stop > start).astype(np.int64)
+
+
+def _key_parts(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(trajectory, start step) of :func:`_order_key` keys."""
+    key = np.asarray(key, np.int64)
+    return (key >> 32).astype(np.int64), ((key & 0xFFFFFFFF) >> 1).astype(np.int64)
 
 
 class _Terminated(SystemExit):
@@ -609,13 +844,18 @@ def chunk_bounds(n_steps, *, workers: int = 1, chunk_steps: int = CHUNK_STEPS) -
 
 
 def clause_memory(trajectories, setup: SensorSetup, workers: int, *,
-                  chunk_steps: int = CHUNK_STEPS) -> list[tuple[str, float]]:
+                  chunk_steps: int = CHUNK_STEPS, chains=None) -> list[tuple[str, float]]:
     """Estimated working set of clause generation, which does not grow with the number of
     trajectories: every worker holds one chunk (at most ``chunk_steps`` steps, or the longest
-    trajectory) at :data:`_CLAUSE_BYTES_PER_STEP`, and the parent up to two merged chunk
-    results per worker. The merged clause matrix, which grows with the distinct clauses
-    only, is checked against the same limit as it grows (:class:`lpopt.reduce.RowMerger`)."""
-    longest = max((int(t.n_steps) for t in trajectories), default=0)
+    trajectory, or with ``chains`` (ranges of trajectories walked as one chain, never split)
+    the longest chain) at :data:`_CLAUSE_BYTES_PER_STEP`, and the parent up to two merged
+    chunk results per worker. The merged clause matrix, which grows with the distinct
+    clauses only, is checked against the same limit as it grows
+    (:class:`lpopt.reduce.RowMerger`)."""
+    steps = [int(t.n_steps) for t in trajectories]
+    if chains is not None:
+        steps = [sum(steps[lo:hi]) for lo, hi in chains]
+    longest = max(steps, default=0)
     per_chunk = max(min(int(chunk_steps), sum(int(t.n_steps) for t in trajectories)), longest)
     return [(f"{workers} worker(s) x one chunk of {per_chunk} trajectory steps (--workers, "
              f"chunks of {chunk_steps} steps, [robot] ts_s = {setup.robot.ts_s:g})",
@@ -678,12 +918,19 @@ def build_coverage(scenario: Scenario, *, env: Environment | None = None, worker
     setup = setup_from_environment(env, scenario)
     trajs = tuple(env.trajectories)
     n_traj = len(trajs)
+    chained = scenario.trajectories.start == "chained"
+    chains = scenario.trajectories.chains(n_traj)
     if scheduler is None:
-        workers = min(workers, max(n_traj, 1), os.cpu_count() or 1)
-    parts = clause_memory(trajs, setup, workers, chunk_steps=chunk_steps)
+        workers = min(workers, max(len(chains), 1), os.cpu_count() or 1)
+    parts = clause_memory(trajs, setup, workers, chunk_steps=chunk_steps,
+                          chains=chains if chained else None)
     check_memory(parts, "clause generation")
     release_free_memory()  # what building the environment freed, before workers start
-    bounds = chunk_bounds([t.n_steps for t in trajs], workers=workers, chunk_steps=chunk_steps)
+    # chunks of whole chains (a walker's trips are never split); one trajectory per chain
+    # unless start = "chained"
+    chain_steps = [sum(int(t.n_steps) for t in trajs[lo:hi]) for lo, hi in chains]
+    bounds = [(chains[a][0], chains[b - 1][1])
+              for a, b in chunk_bounds(chain_steps, workers=workers, chunk_steps=chunk_steps)]
     tasks = [(lo, trajs[lo:hi]) for lo, hi in bounds]
     n_cand = int(setup.candidates.shape[0])
 
@@ -696,7 +943,8 @@ def build_coverage(scenario: Scenario, *, env: Environment | None = None, worker
     totals = {"n_starts": 0, "n_raw": 0}
     empty: list = []
     bar = progress(total=n_traj, desc="clauses", unit="traj", enabled=show_progress)
-    job = ClauseJob(setup, reference)
+    job = ClauseJob(setup, reference,
+                    tuple(lo for lo, _ in chains) if chained else None)
 
     # row-trajectory pairs, by the merger's arrival ids, and each id's smallest key (to map
     # the ids to the rows of finish(), which orders them by key)
@@ -706,7 +954,7 @@ def build_coverage(scenario: Scenario, *, env: Environment | None = None, worker
 
     def on_result(ch: ChunkClauses) -> None:
         nonlocal id_key
-        keys = (ch.trajectory << 32) | ch.start
+        keys = _order_key(ch.trajectory, ch.start, ch.stop)
         ids = merger.add(ch.indptr, ch.indices, keys, ch.count, ch.stop)
         if merger.n_rows > id_key.size:
             id_key = np.concatenate([id_key, np.full(merger.n_rows - id_key.size,
@@ -738,9 +986,12 @@ def build_coverage(scenario: Scenario, *, env: Environment | None = None, worker
     empty.sort()
     if empty:
         i, q, k = empty[0]
+        where = (f"(its first pose sees no candidate and [trajectories] start = "
+                 f"{scenario.trajectories.start!r} needs a marker there)" if q == k == 0
+                 else f"(start step {q}, exceeded at step {k})")
         msg = (f"the bound xi = {scenario.placement.xi_m} m cannot be met by any placement: "
                f"{len(empty)} clause(s) with no candidate in view, first on trajectory {i} "
-               f"(start step {q}, exceeded at step {k})")
+               f"{where}")
         if strict:
             raise InfeasibleBoundError(msg)
         log.warning(msg)
@@ -754,10 +1005,11 @@ def build_coverage(scenario: Scenario, *, env: Environment | None = None, worker
     traj_ptr, traj_idx = _row_trajectories(
         final[np.concatenate(pair_ids)] if pair_ids else np.zeros(0, np.int64),
         np.concatenate(pair_trajs) if pair_trajs else np.zeros(0, np.int64), key.shape[0])
+    clause_traj, clause_start = _key_parts(key)
     return CoverageResult(
         problem=problem, candidates=setup.candidates,
-        clause_trajectory=(key >> 32).astype(np.int64),
-        clause_start=(key & 0xFFFFFFFF).astype(np.int64),
+        clause_trajectory=clause_traj,
+        clause_start=clause_start,
         clause_stop=stop.astype(np.int64),
         clause_multiplicity=multiplicity,
         n_trajectories=n_traj, n_starts=int(totals["n_starts"]),

@@ -190,6 +190,24 @@ class TrajectoriesConfig(_Section):
     smoothing_m: float = _f(0.4, "rooms: Gaussian smoothing length of the grid path [m]",
                             "chosen", lo=0.0)
     starts_per_room: int = _f(8, "rooms: start points drawn per room", "chosen", lo=1)
+    start: str = _f("known", "where a path starts (docs/model.md, \"Where a path starts\"): "
+                    "known (the pose is as well known as right after a marker sighting), "
+                    "marker (unknown until a marker is seen: every path's first pose must "
+                    "see a placed marker), given (known to start_sigma_m and "
+                    "start_sigma_theta_deg) or chained (the trips are walked one after "
+                    "another by walkers walkers; each trip starts with the uncertainty at "
+                    "the end of the previous one)",
+                    "chosen: known, the seed's assumption",
+                    choices=("known", "marker", "given", "chained"))
+    start_sigma_m: float = _f(0.1, "given: standard deviation of the start position, in x "
+                              "and in y [m]", "chosen: a pose set by hand to about 10 cm",
+                              lo=0.0, lo_open=True, hi=100.0)
+    start_sigma_theta_deg: float = _f(2.0, "given: standard deviation of the start heading "
+                                      "[deg]", "chosen: a heading set by hand to about 2 "
+                                      "degrees", lo=0.0, lo_open=True, hi=180.0)
+    walkers: int = _f(1, "chained: the trajectories are split into this many consecutive "
+                      "blocks of (nearly) equal size, each walked in order by one walker "
+                      "whose first trip starts at a known pose", "chosen: one walker", lo=1)
     sampling: str = _f("default", "default (each generator's own design: evenly spaced "
                        "straight offsets, a shared seeded pool of starts_per_room start cells, "
                        "every lane route once before repeats, routes pair by pair) or iid "
@@ -235,6 +253,37 @@ class TrajectoriesConfig(_Section):
     @property
     def max_turn_rate_radps(self) -> float:
         return math.radians(self.max_turn_rate_deg_s)
+
+    def chains(self, n_trajectories: int) -> list[tuple[int, int]]:
+        """The trajectory ranges ``(lo, hi)`` that one walker walks in order.
+
+        With ``start = "chained"`` the ``n_trajectories`` trajectories are split into
+        ``walkers`` consecutive blocks of (nearly) equal size, the first
+        ``n_trajectories % walkers`` one longer (empty blocks, when there are more
+        walkers than trajectories, are left out); otherwise every trajectory is a chain
+        of its own.
+
+        Parameters
+        ----------
+        n_trajectories : int
+            Number of trajectories of the scenario.
+
+        Returns
+        -------
+        list of (int, int)
+            Consecutive, non-empty ranges covering ``0 .. n_trajectories``.
+        """
+        n = int(n_trajectories)
+        if self.start != "chained":
+            return [(i, i + 1) for i in range(n)]
+        size, extra = divmod(n, self.walkers)
+        out, lo = [], 0
+        for w in range(self.walkers):
+            hi = lo + size + (1 if w < extra else 0)
+            if hi > lo:
+                out.append((lo, hi))
+            lo = hi
+        return out
 
 
 @dataclass(frozen=True)
@@ -812,27 +861,37 @@ def with_sensors(scenario: Scenario, rgbd: bool | None) -> Scenario:
 
 
 def scenario_input_files(scenario: Scenario) -> list[Path]:
-    """Every file the scenario reads: its TOML, floor plan, a ROS map's image, trajectories.
+    """Every file the scenario reads: its scenario file, floor plan, a ROS map's image,
+    trajectories, candidates.
 
-    For output checks (a command never writes over its inputs) and the coverage cache key.
+    Known by what the run reads, not by suffix: the scenario file whatever its name, and
+    the image a ROS map's YAML names whatever the YAML's suffix. For output checks (a
+    command never writes over its inputs) and the coverage cache key (the content of every
+    file but the scenario file, whose content is its parameters).
     """
     params = scenario.to_dict()
     files = []
     source = Path(str(params.get("source") or ""))
-    if source.suffix.lower() == ".toml":
+    if str(params.get("source") or "") and source.is_file():
         files.append(source)
+    floorplan = params.get("floorplan") or {}
     for sec, key in (("floorplan", "path"), ("trajectories", "path"), ("candidates", "path"),
                      ("candidates", "fixed_path")):
         path = (params.get(sec) or {}).get(key)
         if path:
             files.append(Path(path))
+    ros_yaml = Path(floorplan["path"]) if floorplan.get("kind") == "ros_map" and \
+        floorplan.get("path") else None
     for f in list(files):
-        if f.suffix.lower() in (".yaml", ".yml") and f.is_file():
+        if f == source:
+            continue
+        if (f == ros_yaml or f.suffix.lower() in (".yaml", ".yml")) and f.is_file():
             try:
-                image = (yaml.safe_load(f.read_text()) or {}).get("image")
-            except yaml.YAMLError:
-                image = None
-            if isinstance(image, str):
+                doc = yaml.safe_load(f.read_bytes())
+            except (OSError, ValueError, yaml.YAMLError):  # the loader names the fault
+                doc = None
+            image = doc.get("image") if isinstance(doc, dict) else None
+            if isinstance(image, str) and image:
                 files.append(f.parent / image)
     return files
 

@@ -3,7 +3,10 @@
 Unlike the clause model, which assumes a reset to P_reset at every possible start, the
 verifier runs one EKF per trajectory from the known initial pose (P_0 = P_reset) with a
 camera update from every placed landmark in view (inside the detection area, line of sight),
-and reports the largest f(P) reached. With missed detections (``miss_prob > 0``) a Monte
+and reports the largest f(P) reached. ``[trajectories] start`` changes the first pose as in
+the clause model (docs/model.md, "Where a path starts"): ``marker`` starts from a diffuse
+pose and ``given`` from its P_0, both updated by the placed markers in view at step 0;
+``chained`` runs one EKF along each walker's trips in order, P carried across the junctions. With missed detections (``miss_prob > 0``) a Monte
 Carlo drops whole *encounters* — a maximal run of consecutive steps in which one landmark is
 in view — independently with probability ``miss_prob``, which is the event the seed's zeta
 counts (a landmark passed by and not detected).
@@ -24,13 +27,20 @@ from ._io import progress
 from .checks import check_probability
 from .errors import InputError
 from .scenario import Environment, Scenario, build_environment, xi_along, zone_regions
-from .sensors.ekf import reset_covariances, trajectory_states
-from .sensors.linearise import linearise
+from .sensors.ekf import (
+    diffuse_posterior,
+    diffuse_start_covariance,
+    given_start_covariance,
+    measurement_update,
+    reset_covariances,
+    trajectory_states,
+)
+from .sensors.linearise import concat_linearised, linearise
 from .sensors.models import camera_rows
 from .sensors.visibility import visibility_along
 
 __all__ = ["TrajectoryCheck", "VerifyResult", "verify_placement", "landmark_encounters",
-           "scenario_mismatch", "Trace", "trace_trajectory"]
+           "scenario_mismatch", "Trace", "trace_trajectory", "no_clause_reason"]
 
 log = logging.getLogger(__name__)
 
@@ -195,48 +205,115 @@ def verify_placement(scenario: Scenario, landmarks_xy, *, env: Environment | Non
     xi = float(scenario.placement.xi_m)
     zones = zone_regions(scenario, env.plan)
     checks = []
-    vis_all, offsets = visibility_along(env.trajectories, lm, env.plan.walls, scenario.camera)
-    for i, traj in enumerate(progress(env.trajectories, desc="verify", unit="traj",
-                                      enabled=show_progress)):
-        vis = sp.csr_matrix(vis_all[offsets[i]:offsets[i + 1]], dtype=bool)
-        prop = _Propagation(scenario, traj, lm, vis, walls if use_walls else None)
-        f_all = prop.trace()
-        xi_k = xi_along(zones, xi, prop.states[:, :2])  # the clause generator's per-step bound
-        rate = None
-        if runs > 0:
-            bad = 0
+    trajs = list(env.trajectories)
+    vis_all, offsets = visibility_along(trajs, lm, env.plan.walls, scenario.camera)
+    bar = progress(total=len(trajs), desc="verify", unit="traj", enabled=show_progress)
+    try:
+        # one EKF per trajectory, or per walker's chain of trips with start = "chained"
+        for lo, hi in scenario.trajectories.chains(len(trajs)):
+            vis = [sp.csr_matrix(vis_all[offsets[i]:offsets[i + 1]], dtype=bool)
+                   for i in range(lo, hi)]
+            prop = _Propagation(scenario, trajs[lo:hi], lm, vis, walls if use_walls else None)
+            f_all = prop.trace()
+            # the clause generator's per-step bound
+            xi_k = np.broadcast_to(np.asarray(xi_along(zones, xi, prop.states[:, :2]),
+                                              dtype=float), (prop.K,))
+            bad = np.zeros(hi - lo, np.int64)
             for _ in range(runs):
                 hit = rng.random(prop.n_encounters) >= miss_prob
-                f = prop.trace(hit[prop.encounter])
-                bad += bool(np.any(f > xi_k))
-            rate = bad / runs
-        checks.append(TrajectoryCheck(float(np.max(f_all)), int(np.unique(prop.landmarks).size),
-                                      prop.n_encounters, rate,
-                                      _first_violation(f_all, xi_k, prop.states, traj.ts_s)))
+                over = prop.trace(hit[prop.encounter]) > xi_k
+                bad += [bool(np.any(over[a:b])) for a, b in prop.trip_slices]
+            for j, (a, b) in enumerate(prop.trip_slices):
+                mine = prop.sighting_trip == j
+                checks.append(TrajectoryCheck(
+                    float(np.max(f_all[a:b])), int(np.unique(prop.landmarks[mine]).size),
+                    int(prop.trip_encounters[j]), bad[j] / runs if runs > 0 else None,
+                    _first_violation(f_all[a:b], xi_k[a:b], prop.states[a:b],
+                                     trajs[lo + j].ts_s)))
+            bar.update(hi - lo)
+    finally:
+        bar.close()
     return VerifyResult(tuple(checks), xi, float(miss_prob), int(runs),
                         seed if isinstance(seed, (int, type(None))) else None,
                         time.perf_counter() - t0)
 
 
 class _Propagation:
-    """The full EKF of one trajectory with the placed landmarks: set up once, traced often."""
+    """The full EKF of one trajectory with the placed landmarks: set up once, traced often.
 
-    def __init__(self, scenario: Scenario, traj, lm: np.ndarray, vis: sp.csr_matrix, walls):
-        self.states = trajectory_states(traj)
+    ``traj`` may also be a sequence of trajectories (with ``vis`` one visibility matrix
+    each): one walker's trips walked in order (``[trajectories] start = "chained"``), run as
+    one chain whose step 0 is the first trip's and whose junctions carry P unchanged
+    (:func:`lpopt.sensors.linearise.concat_linearised`). Encounters never span a junction.
+    The first pose follows ``[trajectories] start``.
+    """
+
+    def __init__(self, scenario: Scenario, traj, lm: np.ndarray, vis, walls):
+        trips = list(traj) if isinstance(traj, (list, tuple)) else [traj]
+        vis_list = list(vis) if isinstance(vis, (list, tuple)) else [vis]
+        if len(vis_list) != len(trips):
+            raise ValueError(f"{len(trips)} trips but {len(vis_list)} visibility matrices")
+        parts = [trajectory_states(t) for t in trips]
+        self.trip_offsets = np.zeros(len(trips) + 1, np.int64)
+        self.trip_offsets[1:] = np.cumsum([s.shape[0] for s in parts])
+        self.trip_slices = list(zip(self.trip_offsets[:-1].tolist(),
+                                    self.trip_offsets[1:].tolist()))
+        self.states = parts[0] if len(parts) == 1 else np.concatenate(parts)
         self.K = self.states.shape[0]
-        self.lin = linearise(self.states, traj.ts_s, scenario.robot, scenario.noise,
-                             walls=walls, rgbd=scenario.rgbd if walls is not None else None)
+        self.lin = concat_linearised([
+            linearise(s, t.ts_s, scenario.robot, scenario.noise, walls=walls,
+                      rgbd=scenario.rgbd if walls is not None else None)
+            for s, t in zip(parts, trips)])
         self.P0 = reset_covariances(self.states[:1, 2], scenario.robot, scenario.noise,
                                     scenario.camera)[0]
-        self.steps, self.landmarks, self.encounter, self.n_encounters = \
-            landmark_encounters(vis)
+        self.start = scenario.trajectories.start
+        if self.start == "given":
+            self.P0 = given_start_covariance(scenario.trajectories.start_sigma_m,
+                                             scenario.trajectories.start_sigma_theta_deg,
+                                             scenario.robot, scenario.noise)
+        elif self.start == "marker":
+            self.P0 = diffuse_start_covariance(scenario.robot, scenario.noise)
+        steps, lms, enc, counts, trip = [], [], [], [], []
+        n_enc = 0
+        for j, v in enumerate(vis_list):
+            s_j, l_j, e_j, n_j = landmark_encounters(v)
+            steps.append(s_j + self.trip_offsets[j])
+            lms.append(l_j)
+            enc.append(e_j + n_enc)
+            trip.append(np.full(s_j.size, j, np.int64))
+            counts.append(n_j)
+            n_enc += n_j
+        if len(vis_list) == 1:
+            self.steps, self.landmarks, self.encounter = steps[0], lms[0], enc[0]
+        else:
+            self.steps, self.landmarks, self.encounter = (
+                np.concatenate(x).astype(np.int64) for x in (steps, lms, enc))
+        self.sighting_trip = np.concatenate(trip)
+        self.trip_encounters = np.array(counts, np.int64)
+        self.n_encounters = int(n_enc)
         self.H, self.var = _camera_rows_for(self.states, self.steps, lm[self.landmarks],
                                             scenario.camera)
+
+    def first_pose(self, keep: np.ndarray) -> np.ndarray:
+        """P after step 0: ``known`` and ``chained`` P_reset (no camera update, as in the
+        clause model); ``given`` P_0 and ``marker`` the diffuse pose updated by the kept
+        sightings at step 0 (from the diffuse pose in information form; the diffuse
+        stand-in, f = 1000 m, when there is none)."""
+        if self.start not in ("given", "marker"):
+            return self.P0
+        sel = np.flatnonzero(keep & (self.steps == 0))
+        rows = (3 * sel[:, None] + np.arange(3)).ravel()
+        if self.start == "given":
+            return measurement_update(self.P0, self.H[rows], self.var[rows])
+        post = diffuse_posterior(self.P0[3:, 3:], self.H[rows], self.var[rows]) \
+            if sel.size else None
+        return self.P0 if post is None else post
 
     def trace(self, keep_sighting=None) -> np.ndarray:
         """f(P_k), k = 0..K-1, with the kept sightings (default: every one)."""
         keep = np.ones(self.steps.size, bool) if keep_sighting is None else keep_sighting
-        return _trace(self.lin, self.P0, self.K, self.steps, self.H, self.var, keep)
+        return _trace(self.lin, self.first_pose(keep), self.K, self.steps, self.H, self.var,
+                      keep)
 
 
 def _first_violation(f_all: np.ndarray, xi, states: np.ndarray, ts_s: float):
@@ -318,18 +395,88 @@ def trace_trajectory(scenario: Scenario, landmarks_xy, trajectory: int, *,
                          f"trajectories, got {trajectory!r}")
     traj = env.trajectories[int(trajectory)]
     walls = np.asarray(env.plan.walls, dtype=np.float64)
-    vis, _ = visibility_along([traj], lm, env.plan.walls, scenario.camera)
-    prop = _Propagation(scenario, traj, lm, sp.csr_matrix(vis, dtype=bool),
-                        walls if scenario.rgbd.enabled else None)
-    f_all = prop.trace()
+    # the walker's chain up to this trip (start = "chained"), else the trajectory alone
+    lo = next(a for a, b in scenario.trajectories.chains(n) if a <= int(trajectory) < b)
+    trips = list(env.trajectories[lo:int(trajectory) + 1])
+    vis_all, offsets = visibility_along(trips, lm, env.plan.walls, scenario.camera)
+    vis = [sp.csr_matrix(vis_all[offsets[i]:offsets[i + 1]], dtype=bool)
+           for i in range(len(trips))]
+    prop = _Propagation(scenario, trips, lm, vis, walls if scenario.rgbd.enabled else None)
+    a, b = prop.trip_slices[-1]
+    f_all = prop.trace()[a:b]
+    states = prop.states[a:b]
+    K = b - a
     xi = float(scenario.placement.xi_m)
-    xi_k = xi_along(zone_regions(scenario, env.plan), xi, prop.states[:, :2])  # [[zones]]
-    order = np.argsort(prop.steps, kind="stable")
-    return Trace(int(trajectory), np.arange(prop.K) * float(traj.ts_s), f_all,
-                 np.asarray(traj.xy, dtype=float), prop.steps[order], prop.landmarks[order], xi,
-                 _first_violation(f_all, xi_k, prop.states, traj.ts_s),
+    xi_k = xi_along(zone_regions(scenario, env.plan), xi, states[:, :2])  # [[zones]]
+    mine = prop.sighting_trip == len(trips) - 1
+    steps, landmarks = prop.steps[mine] - a, prop.landmarks[mine]
+    order = np.argsort(steps, kind="stable")
+    return Trace(int(trajectory), np.arange(K) * float(traj.ts_s), f_all,
+                 np.asarray(traj.xy, dtype=float), steps[order], landmarks[order], xi,
+                 _first_violation(f_all, xi_k, states, traj.ts_s),
                  None if np.all(np.asarray(xi_k) == xi) else
-                 np.broadcast_to(np.asarray(xi_k, dtype=float), (prop.K,)).copy())
+                 np.broadcast_to(np.asarray(xi_k, dtype=float), (K,)).copy())
+
+
+def no_clause_reason(scenario: Scenario, env: Environment | None = None) -> dict:
+    """Why a scenario's coverage has no clause (and "0 landmarks" is the optimum).
+
+    Runs the full EKF with no marker along every trajectory (:func:`verify_placement` with
+    no landmark) and says how far the largest uncertainty stays from the bound, in words
+    that fit ``[trajectories] start``.
+
+    Parameters
+    ----------
+    scenario : lpopt.scenario.Scenario
+        A scenario whose coverage (:func:`lpopt.coverage.build_coverage`) has 0 clauses.
+    env : Environment, optional
+        Its prebuilt environment.
+
+    Returns
+    -------
+    dict
+        ``max_uncertainty_m`` (float, largest f(P) over every path with no marker [m]),
+        ``xi_m`` (float, ``[placement] xi_m`` [m]), ``start`` (str, ``[trajectories]
+        start``) and ``message`` (str, one sentence for the user).
+    """
+    res = verify_placement(scenario, np.zeros((0, 2)), env=env, show_progress=False)
+    cfg = scenario.trajectories
+    f_max = float(res.max_uncertainty_m)
+    xi = float(scenario.placement.xi_m)
+    n = len(res.trajectories)
+    paths = f"{n} path{'s' if n != 1 else ''}"
+    zones = " (or its [[zones]] bound)" if scenario.zones else ""
+    if res.n_violating:
+        head = (f"{res.n_violating} of {paths} exceed xi{zones} without any marker "
+                f"(max f(P) = {f_max:.4f} m against xi = {xi:.4f} m), yet the coverage has no "
+                f"clause: it is stale or was made for another scenario; rebuild it "
+                f"(lpopt coverage --no-cache)")
+        return {"max_uncertainty_m": f_max, "xi_m": xi, "start": cfg.start, "message": head}
+    if cfg.start == "chained":
+        walkers = len(cfg.chains(n))
+        head = (f"every walker's day of trips stays within xi{zones} from its first start "
+                f"without a marker (max f(P) = {f_max:.4f} m against xi = {xi:.4f} m over "
+                f"{paths} walked by {walkers} walker{'s' if walkers != 1 else ''})")
+        tail = ("each walker's first trip starts at a known pose and its trips are chained "
+                "([trajectories] start = 'chained'); fewer walkers (longer chains), more "
+                "paths or a smaller xi_m would need markers")
+    else:
+        head = (f"every path stays within xi{zones} from its start (max f(P) = {f_max:.4f} m "
+                f"against xi = {xi:.4f} m over {paths})")
+        if cfg.start == "known":
+            tail = ("paths start at a known pose ([trajectories] start = 'known'); set start "
+                    "= 'chained' or 'given' if trips do not start at a known pose")
+        elif cfg.start == "given":
+            tail = (f"paths start at a pose known to {cfg.start_sigma_m:g} m and "
+                    f"{cfg.start_sigma_theta_deg:g} deg ([trajectories] start = 'given', "
+                    f"start_sigma_m, start_sigma_theta_deg); raise them, or set start = "
+                    f"'chained', if trips start less well known")
+        else:  # marker: every path's first pose needs a marker, so no path means no clause
+            tail = ("[trajectories] start = 'marker' asks for a marker at every path's first "
+                    "pose, so a coverage without clauses has no path; check [trajectories] "
+                    "count")
+    return {"max_uncertainty_m": f_max, "xi_m": xi, "start": cfg.start,
+            "message": f"{head}; {tail}"}
 
 
 # Sections of a scenario that must agree between the scenario a placement was made for and

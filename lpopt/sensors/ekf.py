@@ -18,7 +18,15 @@ from .linearise import LinearisedTrajectory
 from .models import camera_variances, encoder_steady_state
 
 __all__ = ["reset_covariance", "reset_covariances", "rotation_blocks", "trajectory_states",
-           "reference_step", "propagate_reference"]
+           "reference_step", "propagate_reference", "given_start_covariance",
+           "diffuse_start_covariance", "measurement_update", "diffuse_posterior",
+           "DIFFUSE_SIGMA_M", "DIFFUSE_SIGMA_THETA_RAD"]
+
+#: Standard deviation of the position [m] and of the heading [rad] that stand for "not
+#: localised" (``[trajectories] start = "marker"`` before the first sighting) where a
+#: covariance must be a finite matrix: the verifier reports f(P) = 1000 m at such a pose.
+DIFFUSE_SIGMA_M = 1.0e3
+DIFFUSE_SIGMA_THETA_RAD = math.pi
 
 
 def trajectory_states(traj) -> np.ndarray:
@@ -238,3 +246,100 @@ def propagate_reference(lin: LinearisedTrajectory, P0, start: int,
         P = (P + P.T) / 2
         out[k - start] = P
     return out
+
+
+def _start_diag(sigma_m: float, sigma_theta_rad: float, robot: RobotConfig,
+                noise: NoiseConfig) -> np.ndarray:
+    P = np.zeros((5, 5))
+    P[0, 0] = P[1, 1] = float(sigma_m) ** 2
+    P[2, 2] = float(sigma_theta_rad) ** 2
+    P[3:, 3:] = encoder_steady_state(robot, noise)[1]
+    return P
+
+
+def given_start_covariance(sigma_m: float, sigma_theta_deg: float, robot: RobotConfig,
+                           noise: NoiseConfig) -> np.ndarray:
+    """P_0 of ``[trajectories] start = "given"``: the start pose known to a standard deviation.
+
+    ``P_0 = diag(sigma_m^2, sigma_m^2, radians(sigma_theta_deg)^2)`` on ``[x, y, theta]``
+    and the ``[v, omega]`` block of ``P_reset`` (the encoder steady state,
+    :func:`lpopt.sensors.models.encoder_steady_state`, posterior), uncorrelated with the
+    pose. The x-y block is isotropic, so it is the same at every heading.
+
+    Parameters
+    ----------
+    sigma_m : float
+        Standard deviation of the start position in x and in y [m], > 0.
+    sigma_theta_deg : float
+        Standard deviation of the start heading [deg], > 0.
+    robot, noise : RobotConfig, NoiseConfig
+
+    Returns
+    -------
+    numpy.ndarray, shape (5, 5)
+    """
+    for name, value in (("start_sigma_m", sigma_m), ("start_sigma_theta_deg", sigma_theta_deg)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not (math.isfinite(value) and value > 0):
+            raise InputError(f"[trajectories] {name} must be a positive number, got {value!r}")
+    return _start_diag(sigma_m, math.radians(sigma_theta_deg), robot, noise)
+
+
+def diffuse_start_covariance(robot: RobotConfig, noise: NoiseConfig) -> np.ndarray:
+    """A finite stand-in for an unknown pose (:data:`DIFFUSE_SIGMA_M`,
+    :data:`DIFFUSE_SIGMA_THETA_RAD`), with the ``[v, omega]`` block of ``P_reset``; (5, 5)."""
+    return _start_diag(DIFFUSE_SIGMA_M, DIFFUSE_SIGMA_THETA_RAD, robot, noise)
+
+
+def measurement_update(P: np.ndarray, H: np.ndarray, var: np.ndarray) -> np.ndarray:
+    """One stacked Kalman update in Joseph form, no prediction; (5, 5).
+
+    Parameters
+    ----------
+    P : (5, 5) float
+        Prior covariance.
+    H : (M, 5) float
+        Measurement rows (M = 0: ``P`` is returned unchanged).
+    var : (M,) float
+        Their noise variances (in the rows' units squared).
+    """
+    P = np.asarray(P, dtype=np.float64)
+    H = np.asarray(H, dtype=np.float64).reshape(-1, 5)
+    if H.shape[0] == 0:
+        return P.copy()
+    R = np.diag(np.asarray(var, dtype=np.float64))
+    S = H @ P @ H.T + R
+    G = np.linalg.solve(S, H @ P).T
+    A = np.eye(5) - G @ H
+    P = A @ P @ A.T + G @ R @ G.T
+    return (P + P.T) / 2
+
+
+def diffuse_posterior(vw: np.ndarray, H: np.ndarray, var: np.ndarray) -> np.ndarray | None:
+    """Posterior of measurement rows from a diffuse pose prior, in information form; (5, 5).
+
+    The prior has no information on ``[x, y, theta]`` and covariance ``vw`` (2, 2) on
+    ``[v, omega]``, uncorrelated; the posterior is ``(Y_prior + H^T R^-1 H)^-1``. This is
+    what ``P_reset`` bounds for one sighting (:func:`reset_covariance`, step 2).
+
+    Parameters
+    ----------
+    vw : (2, 2) float
+        Prior covariance of ``[v, omega]``.
+    H : (M, 5) float and var : (M,) float
+        Measurement rows and their noise variances.
+
+    Returns
+    -------
+    numpy.ndarray of shape (5, 5), or None when the rows do not fix the pose (the
+    information matrix is singular, e.g. no rows).
+    """
+    H = np.asarray(H, dtype=np.float64).reshape(-1, 5)
+    Y = np.zeros((5, 5))
+    Y[3:, 3:] = np.linalg.inv(np.asarray(vw, dtype=np.float64))
+    Y += H.T @ (H / np.asarray(var, dtype=np.float64)[:, None])
+    if H.shape[0] == 0 or np.linalg.matrix_rank(Y[:3, :3] - Y[:3, 3:] @ np.linalg.solve(
+            Y[3:, 3:], Y[3:, :3])) < 3:
+        return None
+    P = np.linalg.inv(Y)
+    return (P + P.T) / 2

@@ -25,7 +25,7 @@ from .models import (
 )
 from .visibility import visible_walls
 
-__all__ = ["LinearisedTrajectory", "linearise"]
+__all__ = ["LinearisedTrajectory", "linearise", "concat_linearised"]
 
 
 @dataclass(frozen=True)
@@ -129,3 +129,39 @@ def linearise(states, ts_s, robot: RobotConfig, noise: NoiseConfig, *, walls=Non
             meas_wall[first + r] = widx
     return LinearisedTrajectory(F=F, Q=Q, meas_ptr=meas_ptr, meas_h=meas_h,
                                 meas_var=meas_var, meas_wall=meas_wall)
+
+
+def concat_linearised(parts) -> LinearisedTrajectory:
+    """Trips linearised one by one, walked one after another: one chain.
+
+    The matrices are put end to end. Since ``F[0] = I`` and ``Q[0] = 0`` of every trip, the
+    step into a trip's first pose carries the covariance across the junction unchanged (no
+    prediction across the jump) and applies that pose's measurement rows
+    (docs/model.md, "Where a path starts").
+
+    Parameters
+    ----------
+    parts : sequence of LinearisedTrajectory
+        At least one; one is returned as it is.
+
+    Returns
+    -------
+    LinearisedTrajectory
+        ``sum K_j`` steps; trip j's step k is step ``K_0 + ... + K_{j-1} + k``.
+    """
+    parts = list(parts)
+    if not parts:
+        raise InputError("concat_linearised: needs at least one linearised trip, got none")
+    if len(parts) == 1:
+        return parts[0]
+    n_meas = np.cumsum([0] + [int(p.meas_ptr[-1]) for p in parts])
+    walls = None
+    if all(p.meas_wall is not None for p in parts):
+        walls = np.concatenate([p.meas_wall for p in parts])
+    return LinearisedTrajectory(
+        F=np.concatenate([p.F for p in parts]), Q=np.concatenate([p.Q for p in parts]),
+        meas_ptr=np.concatenate([np.zeros(1, np.int64)] + [
+            np.asarray(p.meas_ptr[1:], np.int64) + n_meas[j] for j, p in enumerate(parts)]),
+        meas_h=np.concatenate([np.asarray(p.meas_h, np.float64).reshape(-1, 5) for p in parts]),
+        meas_var=np.concatenate([np.asarray(p.meas_var, np.float64) for p in parts]),
+        meas_wall=walls)
