@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import sys
 import tempfile
@@ -121,7 +122,8 @@ def first_line_is(path, line: str) -> bool:
 
 
 def guard_output(path, *, option: str = "--out", suffixes: tuple[str, ...] = (),
-                 inputs=(), same_kind=None, force: bool = False) -> Path:
+                 inputs=(), same_kind=None, force: bool = False,
+                 sidecar: bool = True) -> Path:
     """Check an output path before any work: never an input of the run, never another kind.
 
     Parameters
@@ -139,6 +141,9 @@ def guard_output(path, *, option: str = "--out", suffixes: tuple[str, ...] = (),
         Whether an existing file at ``path`` is a result of the same kind (safe to
         replace). Another kind of file is replaced only with ``force``.
     force : bool
+    sidecar : bool
+        The result comes with a provenance sidecar ``<path>.meta.json``: it is guarded like
+        the result (never an input; another kind of file there only with ``force``).
 
     Returns
     -------
@@ -154,6 +159,7 @@ def guard_output(path, *, option: str = "--out", suffixes: tuple[str, ...] = (),
         raise InputError(f"{option}: must be a file path, got {text!r}")
     out = Path(text)
     resolved = out.resolve()
+    inputs = list(inputs)
     for f in inputs:
         if f is not None and Path(f).resolve() == resolved:
             raise InputError(f"{option} {out}: this run reads that file; writing the result "
@@ -166,7 +172,36 @@ def guard_output(path, *, option: str = "--out", suffixes: tuple[str, ...] = (),
     if out.exists() and same_kind is not None and not force and not same_kind(out):
         raise InputError(f"{option} {out}: exists and is not a file this command writes; "
                          f"pass --force to replace it")
+    if sidecar:
+        side = Path(str(out) + SIDECAR_SUFFIX)
+        for f in inputs:
+            if f is not None and Path(f).resolve() == side.resolve():
+                raise InputError(f"{option} {out}: its sidecar {side} is a file this run "
+                                 f"reads; writing the result would destroy an input. Choose "
+                                 f"another path")
+        if side.is_dir():
+            raise InputError(f"{option} {out}: its sidecar {side} is a folder, not a file")
+        if side.exists() and not force and not is_sidecar(side):
+            raise InputError(f"{option} {out}: its sidecar {side} exists and is not an lpopt "
+                             f"sidecar; pass --force to replace it")
     return out
+
+
+#: What a result's provenance sidecar adds to its name (``lpopt.provenance.meta_path``).
+SIDECAR_SUFFIX = ".meta.json"
+
+
+def is_sidecar(path) -> bool:
+    """Whether ``path`` is a provenance sidecar lpopt wrote: a JSON object (at most 16 MB)
+    with ``lpopt_version`` and ``code_version``."""
+    try:
+        p = Path(path)
+        if p.stat().st_size > 16 * 2**20:
+            return False
+        data = json.loads(p.read_bytes())
+    except (OSError, ValueError, RecursionError):
+        return False
+    return isinstance(data, dict) and "lpopt_version" in data and "code_version" in data
 
 
 @contextlib.contextmanager

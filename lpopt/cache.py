@@ -75,9 +75,10 @@ def scenario_key(scenario) -> str:
     """Cache key of a scenario's coverage matrix: parameters, input file contents, code."""
     params = scenario.to_dict()
     h = hashlib.sha256(json.dumps(params, sort_keys=True, default=str).encode())
+    source = str(params.get("source") or "")
     for f in scenario_input_files(scenario):
-        if f.suffix.lower() == ".toml":
-            continue  # its content is the parameters, already hashed
+        if source and f == Path(source):
+            continue  # the scenario file: its content is the parameters, already hashed
         h.update(str(f).encode())
         h.update(f.read_bytes() if f.is_file() else b"<missing>")
     h.update(clause_code_version().encode())

@@ -861,27 +861,37 @@ def with_sensors(scenario: Scenario, rgbd: bool | None) -> Scenario:
 
 
 def scenario_input_files(scenario: Scenario) -> list[Path]:
-    """Every file the scenario reads: its TOML, floor plan, a ROS map's image, trajectories.
+    """Every file the scenario reads: its scenario file, floor plan, a ROS map's image,
+    trajectories, candidates.
 
-    For output checks (a command never writes over its inputs) and the coverage cache key.
+    Known by what the run reads, not by suffix: the scenario file whatever its name, and
+    the image a ROS map's YAML names whatever the YAML's suffix. For output checks (a
+    command never writes over its inputs) and the coverage cache key (the content of every
+    file but the scenario file, whose content is its parameters).
     """
     params = scenario.to_dict()
     files = []
     source = Path(str(params.get("source") or ""))
-    if source.suffix.lower() == ".toml":
+    if str(params.get("source") or "") and source.is_file():
         files.append(source)
+    floorplan = params.get("floorplan") or {}
     for sec, key in (("floorplan", "path"), ("trajectories", "path"), ("candidates", "path"),
                      ("candidates", "fixed_path")):
         path = (params.get(sec) or {}).get(key)
         if path:
             files.append(Path(path))
+    ros_yaml = Path(floorplan["path"]) if floorplan.get("kind") == "ros_map" and \
+        floorplan.get("path") else None
     for f in list(files):
-        if f.suffix.lower() in (".yaml", ".yml") and f.is_file():
+        if f == source:
+            continue
+        if (f == ros_yaml or f.suffix.lower() in (".yaml", ".yml")) and f.is_file():
             try:
-                image = (yaml.safe_load(f.read_text()) or {}).get("image")
-            except yaml.YAMLError:
-                image = None
-            if isinstance(image, str):
+                doc = yaml.safe_load(f.read_bytes())
+            except (OSError, ValueError, yaml.YAMLError):  # the loader names the fault
+                doc = None
+            image = doc.get("image") if isinstance(doc, dict) else None
+            if isinstance(image, str) and image:
                 files.append(f.parent / image)
     return files
 
