@@ -259,3 +259,29 @@ def test_place_guarantee_reports_rounds_in_json_and_sidecar(tmp_path):
     r = CliRunner().invoke(main, ["place", str(scen), "--no-rgbd", "--guarantee", "0.05",
                                   "--miss-prob", "0.1", "--out", str(out), "--force"])
     assert r.exit_code == 2 and "--guarantee" in r.stderr
+
+
+def test_zero_clause_results_say_why_in_text_and_json(tmp_path):
+    p = tmp_path / "tiny.toml"
+    p.write_text('name = "tiny"\n[floorplan]\nkind = "corridor"\nwidth_m = 4.0\n'
+                 'length_m = 10.0\n[trajectories]\nkind = "straight"\ncount = 4\n')
+    out = tmp_path / "t.csv"
+    r = CliRunner().invoke(main, ["place", str(p), "--no-rgbd", "--out", str(out), "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert d["n_clauses"] == 0 and d["n_selected"] == 0
+    why = d["no_clause_reason"]
+    # the reason is measured, not asserted: the EKF without markers stays below xi
+    assert 0 < why["max_uncertainty_m"] <= why["xi_m"] == 0.4125
+    assert why["start"] == "known" and "known pose" in why["message"]
+    assert json.loads((tmp_path / "t.csv.meta.json").read_text())["no_clause_reason"] == why
+    r = CliRunner().invoke(main, ["place", str(p), "--no-rgbd", "--out", str(out), "--force"])
+    assert "0 clauses: every path stays within xi" in r.stdout
+    r = CliRunner().invoke(main, ["coverage", str(p), "--no-rgbd", "--out",
+                                  str(tmp_path / "c.npz"), "--json"])
+    assert json.loads(r.stdout)["no_clause_reason"]["max_uncertainty_m"] == \
+        pytest.approx(why["max_uncertainty_m"])
+    # a scenario with clauses carries no such key
+    r = CliRunner().invoke(main, ["place", str(_scenario_file(tmp_path)), "--no-rgbd", "--out",
+                                  str(tmp_path / "q.csv"), "--json"])
+    assert "no_clause_reason" not in json.loads(r.stdout)

@@ -73,6 +73,8 @@ def coverage_cmd(scenario, rgbd, out, workers, scheduler, reference, force, as_j
                          show_progress=not as_json)
     cov.save(out)
     summary = cov.summary()
+    if cov.n_clauses == 0:
+        summary["no_clause_reason"] = _verify.no_clause_reason(scen, build_environment(scen))
     if as_json:
         emit_json(summary)
     else:
@@ -81,6 +83,8 @@ def coverage_cmd(scenario, rgbd, out, workers, scheduler, reference, force, as_j
                    f"candidates, {summary['n_clauses_raw']} clauses -> {summary['n_clauses']} "
                    f"distinct ({summary['nnz']} nonzeros) in {summary['runtime_s']:.2f} s; "
                    f"wrote {out}")
+        if "no_clause_reason" in summary:
+            click.echo(f"  0 clauses: {summary['no_clause_reason']['message']}")
         if cov.empty_clauses:
             t, q, k = cov.empty_clauses[0]
             click.echo(f"warning: {len(cov.empty_clauses)} clause(s) without any candidate "
