@@ -17,7 +17,7 @@ from .errors import InputError
 _tqdm = _lazy.module("tqdm.auto")
 
 __all__ = ["atomic_path", "atomic_open", "atomic_files", "clean_stale_temps", "TMP_TAG",
-           "guard_output", "first_line_is",
+           "guard_output", "check_folder", "first_line_is",
            "progress", "progress_enabled", "set_quiet"]
 
 
@@ -78,26 +78,51 @@ def atomic_files(*paths: str | os.PathLike,
     suffixes = suffixes or (None,) * len(targets)
     temps: list[Path] = []
     try:
-        for path, suffix in zip(targets, suffixes):
-            path.parent.mkdir(parents=True, exist_ok=True)
-            clean_stale_temps(path.parent)
-            fd, tmp = tempfile.mkstemp(
-                prefix=f".{path.name}.{os.getpid()}.",
-                suffix=f"{TMP_TAG}{path.suffix if suffix is None else suffix}",
-                dir=path.parent)
-            os.close(fd)
-            temps.append(Path(tmp))
-        yield list(temps)
-        mode = _umask_mode()  # mkstemp makes 0600 files; give the mode a plain open() gives
-        for tmp in temps:
-            os.chmod(tmp, mode)
-        for tmp, path in zip(temps, targets):
-            os.replace(tmp, path)
+        try:
+            for path, suffix in zip(targets, suffixes):
+                path.parent.mkdir(parents=True, exist_ok=True)
+                clean_stale_temps(path.parent)
+                fd, tmp = tempfile.mkstemp(
+                    prefix=f".{path.name}.{os.getpid()}.",
+                    suffix=f"{TMP_TAG}{path.suffix if suffix is None else suffix}",
+                    dir=path.parent)
+                os.close(fd)
+                temps.append(Path(tmp))
+            yield list(temps)
+            mode = _umask_mode()  # mkstemp makes 0600 files; the mode a plain open() gives
+            for tmp in temps:
+                os.chmod(tmp, mode)
+            for tmp, path in zip(temps, targets):
+                os.replace(tmp, path)
+        except OSError as exc:
+            named = _naming(exc, targets, temps)
+            if named is exc:
+                raise
+            raise named from exc
     except BaseException:
         for tmp in temps:
             with contextlib.suppress(FileNotFoundError):
                 tmp.unlink()
         raise
+
+
+def _naming(exc: OSError, targets: list[Path], temps: list[Path]) -> OSError:
+    """``exc`` with the result it was writing as its file name.
+
+    A full disk or a file-size limit fails inside ``write()``, whose OSError names no file
+    (``[Errno 28] No space left on device``); an error on a temporary file names the
+    temporary. Either way the user is told the result's path (with its sidecar when several
+    files are written together), so the one-line error of the CLI says which output failed.
+    """
+    name = exc.filename
+    if name is not None and Path(os.fsdecode(name)) in temps:
+        name = str(targets[temps.index(Path(os.fsdecode(name)))])
+    elif name is None:
+        name = str(targets[0]) if len(targets) == 1 else \
+            f"{targets[0]} (written with {', '.join(str(t) for t in targets[1:])})"
+    else:
+        return exc
+    return OSError(exc.errno, exc.strerror or str(exc), name)
 
 
 @contextlib.contextmanager
@@ -169,6 +194,7 @@ def guard_output(path, *, option: str = "--out", suffixes: tuple[str, ...] = (),
                          f"got {out.suffix or 'no suffix'!r}")
     if out.is_dir():
         raise InputError(f"{option} {out}: is a folder, not a file")
+    check_folder(out, option=option)
     if out.exists() and same_kind is not None and not force and not same_kind(out):
         raise InputError(f"{option} {out}: exists and is not a file this command writes; "
                          f"pass --force to replace it")
@@ -185,6 +211,34 @@ def guard_output(path, *, option: str = "--out", suffixes: tuple[str, ...] = (),
             raise InputError(f"{option} {out}: its sidecar {side} exists and is not an lpopt "
                              f"sidecar; pass --force to replace it")
     return out
+
+
+def check_folder(path, *, option: str = "--out", folder: bool = False) -> None:
+    """Check, before any work, that ``path`` can be written: its nearest existing ancestor
+    is a folder this process may write in (the folders below it are made at write time).
+
+    ``folder``: ``path`` itself is the output folder (``reproduce --out``), so it may exist
+    (as a folder) or be made.
+
+    Raises
+    ------
+    InputError
+        ``--out own.csv/p.csv`` where ``own.csv`` is a file, or a folder without write
+        permission, naming the option, the path and the obstacle.
+    """
+    out = Path(os.fspath(path))
+    here = out if folder else out.parent
+    probe = Path(os.path.abspath(here))
+    while not probe.exists():
+        if probe.is_symlink():  # a dangling link: writing through it fails
+            raise InputError(f"{option} {out}: {probe} is a broken symbolic link")
+        probe = probe.parent
+    if not probe.is_dir():
+        raise InputError(f"{option} {out}: {probe} is a file, not a folder; choose a path "
+                         f"in a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise InputError(f"{option} {out}: cannot write in the folder {probe} (permission "
+                         f"denied)")
 
 
 #: What a result's provenance sidecar adds to its name (``lpopt.provenance.meta_path``).

@@ -210,7 +210,7 @@ def load_placement(path: Path, problem=None) -> Placement | None:
     try:
         data = json.loads(path.read_text())
         pl = Placement.from_dict(data, info={"cached": True})
-    except (OSError, ValueError, KeyError, TypeError) as exc:
+    except (OSError, ValueError, KeyError, TypeError, RecursionError) as exc:
         log.warning("ignoring unreadable solve cache entry %s: %s", path, exc)
         return None
     why = None

@@ -17,7 +17,8 @@ import os
 from .errors import InputError
 
 __all__ = ["check_cover_n", "check_probability", "MAX_COVER_N", "COVER_N_LIMIT",
-           "MAX_MEMORY_ENV",
+           "MAX_MEMORY_ENV", "max_workers", "check_workers", "MAX_STEPS_ENV", "MAX_STEPS",
+           "check_work",
            "available_memory_bytes", "check_memory", "format_bytes"]
 
 #: The largest cover factor the command line takes (``--cover``): n = 10^6 already asks
@@ -78,6 +79,77 @@ def check_probability(value, name: str, *, upper_open: bool = False) -> float:
     if not ok:
         raise InputError(f"{name} must be a probability in {interval}; got {value!r}")
     return p
+
+
+#: Worker processes per CPU at most (:func:`max_workers`).
+WORKERS_PER_CPU = 4
+
+
+def max_workers() -> int:
+    """The most worker processes a run may start: 4 per CPU of this machine (at least 4).
+
+    More processes than that only compete for the same cores, and each spawned worker holds
+    its own interpreter, libraries and arrays (about 150 MB), so a typo such as
+    ``--workers 1000`` would exhaust memory instead of running faster.
+    """
+    return WORKERS_PER_CPU * max(os.cpu_count() or 1, 1)
+
+
+def check_workers(value, name: str = "--workers") -> int:
+    """A number of worker processes, 1 to :func:`max_workers`, as an ``int``.
+
+    >>> check_workers(2)
+    2
+    >>> check_workers(0)
+    Traceback (most recent call last):
+    ...
+    lpopt.errors.InputError: --workers must be an integer >= 1; got 0
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+        raise InputError(f"{name} must be an integer >= 1; got {value!r}")
+    cap = max_workers()
+    if value > cap:
+        raise InputError(f"{name} must be at most {cap} ({WORKERS_PER_CPU} per CPU of the "
+                         f"{os.cpu_count() or 1} on this machine: more only compete for them, "
+                         f"and each holds its own copy of the arrays); got {value}")
+    return int(value)
+
+
+#: Environment variable that sets the most EKF steps a run may plan (:func:`check_work`).
+MAX_STEPS_ENV = "LPOPT_MAX_STEPS"
+#: The default of :data:`MAX_STEPS_ENV`: 10^9 EKF steps, about an hour of one core (verify's
+#: Monte Carlo measured about 4 microseconds per run and step: 2000 runs of 1314 steps in
+#: 10 s); ``verify --runs 10^9`` on the corridor would have run for about 15 years.
+MAX_STEPS = 10**9
+
+
+def check_work(parts: list[tuple[str, float]], what: str) -> None:
+    """Refuse a job whose EKF steps would run for hours, before starting it.
+
+    The CPU counterpart of :func:`check_memory`, with the same stop line: ``parts`` are
+    ``(description, steps)``, each described by the parameters that set it; above
+    ``LPOPT_MAX_STEPS`` (default :data:`MAX_STEPS`) one InputError line names the largest
+    part, its parameters and the estimate, and how to raise the limit.
+    """
+    total = float(sum(n for _, n in parts))
+    text = os.environ.get(MAX_STEPS_ENV, "").strip()
+    if text:
+        try:
+            limit = float(text)
+        except ValueError:
+            limit = math.nan
+        if not (math.isfinite(limit) and limit > 0):
+            raise InputError(f"environment variable {MAX_STEPS_ENV} must be a positive "
+                             f"number of EKF steps; got {text!r}")
+        source = f"{MAX_STEPS_ENV} = {text}"
+    else:
+        limit, source = float(MAX_STEPS), f"the default limit ({MAX_STEPS_ENV})"
+    if total <= limit:
+        return
+    desc, n = max(parts, key=lambda p: p[1])
+    raise InputError(f"{what} would run about {total:.3g} EKF steps, more than the {limit:.3g} "
+                     f"of {source}: {desc} make about {n:.3g}; reduce them or set "
+                     f"{MAX_STEPS_ENV}")
 
 
 #: Environment variable that sets the memory lpopt may plan to use, in GB (10^9 bytes),

@@ -36,7 +36,10 @@ import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
+from pathlib import Path
+
 from ._isolate import isolate_multiprocessing
+from .checks import check_workers
 from .errors import InputError
 
 __all__ = ["SCHEDULER_ENV", "LOCAL", "resolve_scheduler", "dask_client", "run_tasks",
@@ -60,13 +63,23 @@ def resolve_scheduler(scheduler: str | None) -> str | None:
     """The scheduler a run uses: ``scheduler``, else :data:`SCHEDULER_ENV`, else None.
 
     Returns None (lpopt's own process pool), :data:`LOCAL`, a scheduler address or the
-    path of a scheduler file. An empty string means None.
+    path of a scheduler file. An empty string means None. A scheduler file that does not
+    exist (or is a folder) is an InputError at once: ``distributed`` would wait for it to
+    appear.
     """
     value = scheduler if scheduler is not None else os.environ.get(SCHEDULER_ENV, "")
     value = (value or "").strip()
     if not value:
         return None
-    if value == LOCAL or value.endswith(".json") or "://" in value or ":" in value:
+    if value.endswith(".json") and "://" not in value:
+        env = f" (from {SCHEDULER_ENV})" if scheduler is None else ""
+        if not Path(value).exists():
+            raise InputError(f"scheduler file {value}: no such file{env}; start the scheduler "
+                             f"with --scheduler-file {value}, or pass 'local'")
+        if not Path(value).is_file():
+            raise InputError(f"scheduler file {value}: is a folder, not a file{env}")
+        return value
+    if value == LOCAL or "://" in value or ":" in value:
         return value
     raise InputError(f"scheduler: must be 'local', a scheduler address such as "
                      f"tcp://host:8786 or a scheduler file *.json, got {value!r}"
@@ -81,6 +94,8 @@ def dask_client(scheduler: str, *, workers: int = 1) -> Iterator:
     dashboard) and closes it, workers included, when the block ends however it ends. An
     address or scheduler file connects to a running cluster and only closes the client.
     """
+    if scheduler == LOCAL:
+        workers = check_workers(int(workers), "workers")
     distributed = _distributed()
     cluster = None
     isolate_multiprocessing()  # workers and nannies import nothing from the working folder
@@ -197,8 +212,9 @@ def process_pool(workers: int) -> Iterator[ProcessPoolExecutor]:
     per worker. Isolated (:func:`lpopt._isolate.isolate_multiprocessing`): a worker imports
     nothing from the working folder.
     """
+    workers = check_workers(int(workers), "workers")
     isolate_multiprocessing()
-    pool = ProcessPoolExecutor(max_workers=int(workers), mp_context=mp.get_context("spawn"),
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
                                initializer=worker_init, initargs=(os.getpid(),))
     try:
         yield pool

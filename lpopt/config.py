@@ -31,6 +31,7 @@ __all__ = [
     "PlacementConfig",
     "section_from_mapping",
     "describe_defaults",
+    "value_range",
     "CALIBRATION_FILE",
 ]
 
@@ -53,6 +54,21 @@ _CAL = _load_calibration()
 _SIGMA_LO = 1e-9
 _SIGMA_HI = 1e3
 _SIGMA_DEG_HI = 180.0
+
+#: Range of a wheel diameter [m]: from a 1 cm caster to a 5 m drum. Outside it the encoder
+#: model's Jacobian (wheel radius over interaxle) under- or overflows and the EKF's matrices
+#: become singular (numpy LinAlgError at 1e-300 or 1e308).
+_WHEEL_LO, _WHEEL_HI = 0.01, 5.0
+#: Range of the distance between the encoder wheels [m]: 5 cm (a toy robot) to 10 m (a
+#: vehicle); 1e-300 or 1e308 make the heading rate from the encoders 1e300 or 1e-300.
+_AXLE_LO, _AXLE_HI = 0.05, 10.0
+#: Largest sensing distance of a camera [m]: no floor camera reads a marker, and no depth
+#: camera fits a wall line, beyond 50 m; the detection area is clipped against the plan and
+#: the candidates in it are enumerated per step, so 1e6 m took minutes and 1e308 m broke the
+#: geometry (SVD did not converge).
+_RANGE_HI = 50.0
+#: Largest offset of a sensor from the rear-axle midpoint [m]: a sensor on the platform.
+_MOUNT_HI = 5.0
 
 
 def _f(default, doc: str, source: str, *, lo=None, hi=None, lo_open=False, choices=None):
@@ -108,13 +124,17 @@ class RobotConfig(_Section):
                           "chosen: comfortable walking speed of walker users (0.5-0.8 m/s)",
                           lo=0.0, lo_open=True, hi=5.0)
     wheel_diameter_right_m: float = _f(0.30, "right rear wheel diameter d_r [m]",
-                                       "seed Table II (0.30 m; the 12er's 12-inch wheels)",
-                                       lo=0.0, lo_open=True)
+                                       "seed Table II (0.30 m; the 12er's 12-inch wheels); range "
+                                       "0.01-5 m (a caster to a drum; beyond, the encoder "
+                                       "Jacobian is singular)",
+                                       lo=_WHEEL_LO, hi=_WHEEL_HI)
     wheel_diameter_left_m: float = _f(0.30, "left rear wheel diameter d_l [m]",
-                                      "seed Table II (0.30 m)", lo=0.0, lo_open=True)
+                                      "seed Table II (0.30 m); range 0.01-5 m, as the right "
+                                      "wheel", lo=_WHEEL_LO, hi=_WHEEL_HI)
     interaxle_m: float = _f(0.56, "distance b between the rear wheels [m]",
-                            "Trionic Walker 12er: 62 cm overall width minus one tyre width",
-                            lo=0.0, lo_open=True)
+                            "Trionic Walker 12er: 62 cm overall width minus one tyre width; "
+                            "range 0.05-10 m (a toy robot to a vehicle; beyond, the heading "
+                            "from the encoders is singular)", lo=_AXLE_LO, hi=_AXLE_HI)
 
 
 @dataclass(frozen=True)
@@ -157,13 +177,18 @@ class CameraConfig(_Section):
 
     SECTION = "camera"
     near_m: float = _f(0.3, "near distance r of the detection area [m]",
-                       "docs/model.md, Candidates (gives the paper's ~430 corridor candidates)", lo=0.0)
+                       "docs/model.md, Candidates (gives the paper's ~430 corridor candidates); "
+                       "at most 50 m, as far_m", lo=0.0, hi=_RANGE_HI)
     far_m: float = _f(1.7, "far distance R of the detection area [m]",
-                      "docs/model.md, Floor camera (with r and beta: a 0.8 m grid, as the seed's)", lo=0.0, lo_open=True)
+                      "docs/model.md, Floor camera (with r and beta: a 0.8 m grid, as the seed's); "
+                      "at most 50 m: no floor camera reads a marker farther away, and the "
+                      "detection area's candidates are enumerated per step",
+                      lo=0.0, lo_open=True, hi=_RANGE_HI)
     half_angle_deg: float = _f(30.0, "half-aperture beta of the detection area [deg]",
                                "docs/model.md, Floor camera", lo=0.0, lo_open=True, hi=89.0)
     mount_x_m: float = _f(0.0, "forward offset of the camera (detection-area apex) from the "
-                          "rear-axle midpoint [m]", "chosen: apex at the reference point")
+                          "rear-axle midpoint [m]", "chosen: apex at the reference point; range -5..5 m (on "
+                          "the platform)", lo=-_MOUNT_HI, hi=_MOUNT_HI)
     sigma_x_m: float = _f(0.01, "std of the measured landmark x in the camera frame [m]",
                           "chosen: Aruco pose error ~1 cm at 1-2 m", lo=_SIGMA_LO, hi=_SIGMA_HI)
     sigma_y_m: float = _f(0.01, "std of the measured landmark y in the camera frame [m]",
@@ -180,18 +205,21 @@ class RgbdConfig(_Section):
     SECTION = "rgbd"
     enabled: bool = _f(True, "use wall measurements in the EKF", "scenario choice")
     near_m: float = _f(0.6, "near distance of the depth detection area [m]",
-                       "Orbbec Astra datasheet: depth range 0.6-8 m", lo=0.0)
+                       "Orbbec Astra datasheet: depth range 0.6-8 m; at most 50 m, as far_m",
+                       lo=0.0, hi=_RANGE_HI)
     far_m: float = _f(float(_CAL["rgbd"]["far_m"]),
                       "far distance up to which walls are measured [m]",
                       _CAL["rgbd"]["far_m_source"] + "; the Orbbec Astra's datasheet range is "
-                      "0.6-8 m, but a wall line fit needs dense depth points", lo=0.0,
-                      lo_open=True)
+                      "0.6-8 m, but a wall line fit needs dense depth points; at most 50 m: no "
+                      "depth camera fits a wall line farther away", lo=0.0, lo_open=True,
+                      hi=_RANGE_HI)
     half_angle_deg: float = _f(30.0, "half horizontal field of view [deg]",
                                "Orbbec Astra datasheet: 60 deg horizontal FOV",
                                lo=0.0, lo_open=True, hi=89.0)
     mount_x_m: float = _f(0.0, "forward offset of the RGB-D camera from the rear-axle "
                           "midpoint [m]", "chosen: measured from the reference point, as the "
-                          "seed's (x_r, y_r) are not given")
+                          "seed's (x_r, y_r) are not given; range -5..5 m (on the platform)",
+                          lo=-_MOUNT_HI, hi=_MOUNT_HI)
     sigma_rho_m: float = _f(0.02, "std of the measured wall distance [m]",
                             "chosen: Astra per-pixel depth noise is ~1-2 cm at 2 m and grows "
                             "with range; a line fit over hundreds of wall points brings the "
@@ -200,8 +228,9 @@ class RgbdConfig(_Section):
                                 "chosen: line fit on the depth profile",
                                 lo=_SIGMA_LO, hi=_SIGMA_DEG_HI)
     min_wall_length_m: float = _f(0.5, "shortest visible wall length that yields a "
-                                  "measurement [m]", "chosen: enough points for a line fit",
-                                  lo=0.0)
+                                  "measurement [m]", "chosen: enough points for a line fit; at most "
+                                  "100 m, the longest chord of a 50 m sensing range",
+                                  lo=0.0, hi=2 * _RANGE_HI)
 
 
 @dataclass(frozen=True)
@@ -210,12 +239,15 @@ class PlacementConfig(_Section):
 
     SECTION = "placement"
     xi_m: float = _f(float(_CAL["placement"]["xi_m"]), "uncertainty bound xi on f(P) [m]",
-                     _CAL["placement"]["xi_m_source"], lo=0.0, lo_open=True)
+                     _CAL["placement"]["xi_m_source"] + "; at most 100 m: a bound wider than a "
+                     "building floor asks for nothing", lo=0.0, lo_open=True, hi=100.0)
     grid: str = _f("square", "candidate grid: square or hex",
                    "docs/model.md, Candidates",
                    choices=("square", "hex"))
     wall_margin_m: float = _f(0.2, "no candidate closer than this to a wall [m]",
-                              "chosen: markers stay off skirting and furniture feet", lo=0.0)
+                              "chosen: markers stay off skirting and furniture feet; at most 10 m "
+                              "(a wider margin leaves no candidate in any room)", lo=0.0,
+                              hi=10.0)
 
 
 SECTIONS: dict[str, type] = {
@@ -239,11 +271,30 @@ def section_from_mapping(cls: type, mapping: Mapping[str, Any] | None):
     return cls(**mapping)
 
 
+def value_range(metadata: Mapping[str, Any]) -> str:
+    """The range a numeric key is checked against, as interval text (``"(0, 50]"``); empty
+    for keys without bounds.
+
+    >>> value_range({"lo": 0.0, "lo_open": True, "hi": 50.0})
+    '(0, 50]'
+    >>> value_range({"lo": 1, "hi": None})
+    '[1, inf)'
+    """
+    lo, hi = metadata.get("lo"), metadata.get("hi")
+    if lo is None and hi is None:
+        return ""
+    left = "(" if lo is None or metadata.get("lo_open") else "["
+    right = ")" if hi is None else "]"
+    return (f"{left}{'-inf' if lo is None else f'{lo:g}'}, "
+            f"{'inf' if hi is None else f'{hi:g}'}{right}")
+
+
 def default_rows(sections: Mapping[str, type] | None = None) -> list[dict]:
-    """One dict per key of every section: section, key, default, unit, doc, source.
+    """One dict per key of every section: section, key, default, unit, doc, source, range.
 
     ``unit`` is taken from the bracketed unit at the end of the key's description (``[m]``),
-    empty for unit-less keys.
+    empty for unit-less keys; ``range`` is :func:`value_range` (empty for keys that are not
+    numbers).
     """
     rows = []
     for name, cls in (sections or SECTIONS).items():
@@ -252,7 +303,7 @@ def default_rows(sections: Mapping[str, type] | None = None) -> list[dict]:
             m = re.search(r"\s*\[([^\]]+)\]\s*$", doc)
             rows.append({"section": name, "key": f.name, "default": f.default,
                          "unit": m.group(1) if m else "", "doc": doc[:m.start()] if m else doc,
-                         "source": f.metadata["source"]})
+                         "source": f.metadata["source"], "range": value_range(f.metadata)})
     return rows
 
 
@@ -268,6 +319,7 @@ def describe_defaults(sections: Mapping[str, type] | None = None) -> str:
             current = row["section"]
             lines.append(f"[{current}]")
         unit = f" [{row['unit']}]" if row["unit"] else ""
+        rng = f"; range: {row['range']}" if row["range"] else ""
         lines.append(f"  {row['key']} = {row['default']!r}{unit}  # {row['doc']}; "
-                     f"source: {row['source']}")
+                     f"source: {row['source']}{rng}")
     return "\n".join(lines)

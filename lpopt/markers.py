@@ -218,6 +218,6 @@ def is_geojson_export(path) -> bool:
     try:
         with open(path, encoding="utf-8") as fh:
             data = json.load(fh)
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):
         return False
     return isinstance(data, dict) and (data.get("lpopt") or {}).get("kind") == "markers"

@@ -10,9 +10,12 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
+from .plotting import literal_text
+
 __all__ = ["plot_pareto"]
 
 
+@literal_text
 def plot_pareto(curve, *, title: str, min_cover: int | None = None) -> Figure:
     """Fraction of trajectories within xi and of clause weight against the number of markers.
 

@@ -484,17 +484,20 @@ def read_placement_csv(path, *, candidates_xy: np.ndarray | None = None,
                              f"same marker ({xy[dup, 0]:.3f}, {xy[dup, 1]:.3f}) m; list each "
                              f"marker once")
     if candidates_xy is not None and "candidate" in df.columns and len(df):
-        idx = df["candidate"].to_numpy()
+        raw = df["candidate"].to_numpy()
+        # numbers, not text: a non-numeric index is NaN here and refused below by its row
+        idx = pd.to_numeric(df["candidate"], errors="coerce").to_numpy(dtype=float)
         n = len(candidates_xy)
         if "fixed" in df.columns:
             flag = pd.to_numeric(df["fixed"], errors="coerce").fillna(0).to_numpy() != 0
-            idx, xy_c, line = idx[~flag], xy[~flag], np.flatnonzero(~flag) + 2
+            idx, raw, xy_c, line = idx[~flag], raw[~flag], xy[~flag], np.flatnonzero(~flag) + 2
         else:
             xy_c, line = xy, np.arange(len(xy)) + 2
-        bad = ~np.isfinite(idx.astype(float)) | (idx.astype(float) != np.round(idx.astype(float)))
-        if not np.issubdtype(idx.dtype, np.number) or np.any(bad):
-            raise InputError(f"placement file {path}: column candidate must hold integer "
-                             f"candidate indices")
+        bad = ~np.isfinite(idx) | (idx != np.round(idx)) | (np.abs(idx) > 2.0**62)
+        if np.any(bad):
+            r = int(np.argmax(bad))
+            raise InputError(f"placement file {path}: row {line[r]}: column candidate must "
+                             f"hold integer candidate indices, got {str(raw[r])!r}")
         idx = idx.astype(np.int64)
         out = (idx < 0) | (idx >= n)
         if np.any(out):

@@ -8,6 +8,7 @@ partial file). This module only draws: the data of a figure are computed by its 
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 from pathlib import Path
@@ -30,6 +31,22 @@ FIGURE_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
 _MAGIC = {".png": b"\x89PNG", ".pdf": b"%PDF", ".jpg": b"\xff\xd8", ".jpeg": b"\xff\xd8"}
 
 
+def literal_text(fn):
+    """Draw ``fn``'s figure with every text literal: no mathtext.
+
+    Room names, scenario names and file names come from the user; matplotlib reads a text
+    with two ``$`` as mathtext and a room named ``$\\frac{a$`` raised a parse error while the
+    figure was saved. Every text created inside ``fn`` (titles, labels, legends, tables)
+    gets ``parse_math = False`` (``text.parse_math``), so it prints exactly as written,
+    dollars and backslashes included. lpopt draws no mathtext of its own.
+    """
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        with matplotlib.rc_context({"text.parse_math": False}):
+            return fn(*args, **kwargs)
+    return wrapper
+
+
 def is_figure_file(path) -> bool:
     """Whether an existing file is an image of the format its suffix names (safe to redraw)."""
     path = Path(path)
@@ -43,7 +60,7 @@ def is_figure_file(path) -> bool:
     return head.startswith(_MAGIC.get(suffix, b"\0\0\0\0"))
 
 
-__all__ = ["FIGURE_SUFFIXES", "is_figure_file", "plot_environment", "save_figure", "draw_plan",
+__all__ = ["FIGURE_SUFFIXES", "is_figure_file", "literal_text", "plot_environment", "save_figure", "draw_plan",
            "plot_placements", "plot_zeta_boxplot", "plot_markers", "plot_trace", "plot_heatmap",
            "plot_violations", "install_sheet", "save_pages", "write_pages", "label_rooms", "candidate_marker_size"]
 
@@ -66,6 +83,7 @@ def _fill(ax, geom, **kwargs) -> None:
         ax.add_patch(PathPatch(MplPath(verts, codes), **kwargs))
 
 
+@literal_text
 def draw_plan(ax, plan, *, rooms: bool = True, room_labels: bool = True) -> None:
     """Draw free space (white), obstacles (grey), rooms (pastel fills, labels), keep-outs, walls."""
     x0, y0, x1, y1 = plan.bounds
@@ -124,6 +142,7 @@ def _short_names(name: str) -> list[str]:
     return [t for t in out if not (t in seen or seen.add(t))]
 
 
+@literal_text
 def label_rooms(ax, plan, *, max_fontsize: float = 9.0, min_fontsize: float = 3.5) -> dict:
     """Room names sized to their rooms; long names abbreviated, colliding labels skipped.
 
@@ -186,6 +205,7 @@ def candidate_marker_size(ax, xy, *, fraction: float = 0.35, lo: float = 0.4,
     return float(np.clip(fraction * spacing * points_per_metre(ax), lo, hi))
 
 
+@literal_text
 def plot_environment(env, *, n_trajectories: int | None = 50, title: str | None = None,
                      ax=None):
     """Map, walls, rooms, candidates and (up to ``n_trajectories``) trajectories.
@@ -246,6 +266,7 @@ def plot_environment(env, *, n_trajectories: int | None = 50, title: str | None 
     return fig
 
 
+@literal_text
 def plot_placements(env, placements, *, title: str, n_trajectories: int | None = 0,
                     candidates: bool = True):
     """Landmark placements on the map, one colour per placement (the seed's Figs. 3 and 5).
@@ -295,6 +316,7 @@ def plot_placements(env, placements, *, title: str, n_trajectories: int | None =
     return fig
 
 
+@literal_text
 def plot_zeta_boxplot(panels, *, miss_prob: float, confidence: float, title: str):
     """Box plots over trajectories of zeta(m_i, n) per cover factor (the seed's Fig. 4).
 
@@ -444,6 +466,7 @@ def _overlap(a, b) -> bool:
     return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
 
 
+@literal_text
 def plot_markers(env, table, *, ids: bool = True, rooms: bool = False,
                  near_wall_m: float = 1.0, candidates: bool = True, title: str | None = None,
                  fig=None):
@@ -486,6 +509,7 @@ def plot_markers(env, table, *, ids: bool = True, rooms: bool = False,
     return fig
 
 
+@literal_text
 def plot_trace(env, trace, landmarks_xy, *, title: str | None = None):
     """f(P) along one trajectory against xi, with the detections marked, above the path.
 
@@ -557,6 +581,7 @@ def plot_trace(env, trace, landmarks_xy, *, title: str | None = None):
     return fig
 
 
+@literal_text
 def plot_heatmap(env, counts, *, title: str | None = None, label: str = "clauses covered"):
     """Each candidate coloured by how many clauses it covers (a column count of the matrix).
 
@@ -596,6 +621,7 @@ def plot_heatmap(env, counts, *, title: str | None = None, label: str = "clauses
     return fig
 
 
+@literal_text
 def plot_violations(env, landmarks_xy, violations, *, xi_m: float, title: str | None = None,
                     n_trajectories: int = 50, label_limit: int = 40):
     """Where each violating trajectory first exceeds xi, over the plan and the markers.
@@ -652,6 +678,7 @@ def plot_violations(env, landmarks_xy, violations, *, xi_m: float, title: str | 
     return fig
 
 
+@literal_text
 def install_sheet(env, table, *, title: str, rows_per_page: int = 40) -> list:
     """A printable install sheet: the plan with marker IDs, then the marker table (A4 pages).
 

@@ -86,6 +86,13 @@ __all__ = ["FloorplanConfig", "TrajectoriesConfig", "Scenario", "Environment", "
            "ZoneConfig", "make_candidates", "zone_regions", "xi_along"]
 
 
+#: Largest seed [-]: TOML's largest integer (2^63 - 1).
+_SEED_HI = 2**63 - 1
+#: Largest number of trajectories (and of walkers): a million paths, 1000 times the seed's
+#: building sample; the memory estimate (:func:`environment_memory`) also applies below it.
+_COUNT_HI = 10**6
+
+
 @dataclass(frozen=True)
 class FloorplanConfig(_Section):
     """``[floorplan]``: which building and how a ROS map is cleaned.
@@ -102,9 +109,11 @@ class FloorplanConfig(_Section):
     kind: str = _f("corridor", "corridor, geojson, ros_map, generated or rmf_building",
                    "scenario choice",
                    choices=("corridor", "geojson", "ros_map", "generated", "rmf_building"))
-    width_m: float = _f(4.0, "corridor width [m]", "seed Sec. IV (4 m x 70 m)", lo=0.0,
-                        lo_open=True)
-    length_m: float = _f(70.0, "corridor length [m]", "seed Sec. IV", lo=0.0, lo_open=True)
+    width_m: float = _f(4.0, "corridor width [m]", "seed Sec. IV (4 m x 70 m); at most 1 km "
+                        "(a wider corridor is a field)", lo=0.0, lo_open=True, hi=1000.0)
+    length_m: float = _f(70.0, "corridor length [m]", "seed Sec. IV; at most 10 km (a "
+                         "corridor longer than any building)", lo=0.0, lo_open=True,
+                         hi=10000.0)
     path: str = _f("", "GeoJSON file, ROS map YAML or rmf *.building.yaml (relative to the "
                    "TOML file; built-ins: also to lpopt/data)", "scenario choice")
     level: str = _f("", "rmf_building: level name (e.g. L1); may be empty when the file has "
@@ -114,27 +123,38 @@ class FloorplanConfig(_Section):
                                  "rmf_building_map_tools Wall.wall_thickness (0.1 m)", lo=0.0,
                                  lo_open=True, hi=1.0)
     walker_width_m: float = _f(0.6, "ROS map: free regions narrower than this are removed [m]",
-                               "Trionic Walker 12er: 62 cm wide", lo=0.0)
+                               "Trionic Walker 12er: 62 cm wide; at most 5 m (any walker, "
+                                "wheelchair or cart; the opening disk grows with its square: "
+                                "1 km asked for PiB)", lo=0.0, hi=5.0)
     min_obstacle_area_m2: float = _f(0.1, "ROS map: smaller obstacles (clutter) are filled "
-                                     "[m^2]", "chosen: single-pixel laser clutter", lo=0.0)
+                                     "[m^2]", "chosen: single-pixel laser clutter; at most 10^4 m^2 "
+                                     "(a 100 m x 100 m obstacle is a building part, not "
+                                     "clutter)", lo=0.0, hi=1e4)
     simplify_tolerance_m: float = _f(0.1, "ROS map: Douglas-Peucker tolerance of the boundary "
-                                     "[m]", "chosen: one pixel of the 0.1 m Willow map", lo=0.0)
+                                     "[m]", "chosen: one pixel of the 0.1 m Willow map; at most 10 m "
+                                     "(beyond, the boundary loses its rooms)", lo=0.0,
+                                     hi=10.0)
     min_wall_length_m: float = _f(0.3, "shortest boundary piece kept as a wall [m]",
-                                  "chosen: shorter pieces are clutter, not walls", lo=0.0)
+                                  "chosen: shorter pieces are clutter, not walls; at most 100 "
+                                  "m (the longest wall a 50 m sensor range can see)", lo=0.0,
+                                  hi=100.0)
     door_width_m: float = _f(1.0, "ROS map and rmf_building: passages narrower than this "
                              "separate rooms [m]",
-                             "chosen: doors are 0.8-1.0 m", lo=0.0, lo_open=True)
+                             "chosen: doors are 0.8-1.0 m; at most 20 m (a wider passage "
+                             "is a hall, not a door)", lo=0.0, lo_open=True, hi=20.0)
     merge_ratio: float = _f(0.75, "ROS map: basins merge when saddle >= ratio x smaller peak "
                             "clearance", "chosen by looking at the Willow segmentation",
                             lo=0.0, lo_open=True, hi=1.0)
     min_room_area_m2: float = _f(4.0, "ROS map and rmf_building: smallest room [m^2]",
                                  "chosen: a 2 m x 2 m "
-                                 "office", lo=0.0)
+                                 "office; at most 10^5 m^2 (a 316 m square hall)", lo=0.0,
+                                 hi=1e5)
     family: str = _f("office", "generated: office, mall or terminal", "scenario choice",
                      choices=("office", "mall", "terminal"))
     size_m2: float = _f(2000.0, "generated: target gross floor area [m^2]", "scenario choice",
                         lo=200.0, hi=200000.0)
-    seed: int = _f(0, "generated: layout seed", "scenario choice", lo=0)
+    seed: int = _f(0, "generated: layout seed", "scenario choice; 0 to 2^63 - 1 (TOML "
+                   "integers)", lo=0, hi=_SEED_HI)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -164,32 +184,45 @@ class TrajectoriesConfig(_Section):
     count: int = _f(100, "number of trajectories (straight: even unless sampling = iid; "
                     "routes: ignored, the number is room pairs x copies; waypoints: ignored, "
                     "paths in the file x copies, unless sampling = iid: the number of draws)", "seed Sec. IV: 100 in the "
-                    "corridor, 1000 in the building", lo=0)
+                    "corridor, 1000 in the building; at most 10^6 (1000 "
+                    "times the building's; the memory estimate applies below it)", lo=0,
+                    hi=_COUNT_HI)
     seed: int = _f(0, "seed of the room pairs and start/end points (lanes: of the order of "
                    "the waypoint pairs; routes: of the start/end cells and speeds; straight: "
-                   "of the iid draws)", "scenario choice", lo=0)
+                   "of the iid draws)", "scenario choice; 0 to 2^63 - 1 (TOML integers)",
+                   lo=0, hi=_SEED_HI)
     path: str = _f("", "CSV file (kind = csv or waypoints), relative to the TOML file",
                    "scenario choice")
     weight: float = _f(1.0, "weight of every trajectory of this section (a CSV's weight "
                        "column overrides it per trajectory); the budget mode maximises the "
-                       "satisfied clause weight", "chosen: all paths equally important",
-                       lo=0.0, lo_open=True)
+                       "satisfied clause weight", "chosen: all paths equally important; at "
+                       "most 10^6 (a relative weight: sums over 10^6 paths stay exact)",
+                       lo=0.0, lo_open=True, hi=1e6)
     jitter_m: float = _f(0.0, "waypoints: standard deviation of a seeded sideways offset of "
                          "each copy of a path (clipped at 2 sigma) [m]",
-                         "chosen: 0, paths as drawn", lo=0.0)
+                         "chosen: 0, paths as drawn; at most 5 m (offsets are clipped "
+                         "at 10 m: wider leaves any corridor; 1e308 overflowed)", lo=0.0,
+                         hi=5.0)
     copies: int = _f(1, "waypoints: trajectories made from each path of the file (with "
                      "jitter_m: spread across the corridor); routes: trajectories per ordered "
-                     "room pair", "chosen", lo=1)
+                     "room pair", "chosen; at most 10^4 (the memory estimate "
+                     "applies below it)", lo=1, hi=10**4)
     clearance_m: float = _f(0.3, "smallest distance of every sample from every wall [m]",
-                            "half the walker width", lo=0.0)
+                            "half the walker width; at most 5 m (the widest walker, "
+                            "[floorplan] walker_width_m)", lo=0.0, hi=5.0)
     max_turn_rate_deg_s: float = _f(60.0, "bound on |omega| [deg/s]",
-                                    "chosen: 1.05 rad/s, a 0.57 m turning radius at 0.6 m/s",
-                                    lo=0.0, lo_open=True)
+                                    "chosen: 1.05 rad/s, a 0.57 m turning radius at 0.6 m/s; "
+                                    "at most 720 deg/s (two turns a second)", lo=0.0,
+                                    lo_open=True, hi=720.0)
     grid_resolution_m: float = _f(0.2, "rooms: planning-grid cell [m]", "chosen: speed vs "
-                                  "detail", lo=0.0, lo_open=True)
+                                  "detail; 0.01-2 m (a cell wider than two doors routes "
+                                  "through none: 1e3 m left an empty grid)", lo=0.01,
+                                  hi=2.0)
     smoothing_m: float = _f(0.4, "rooms: Gaussian smoothing length of the grid path [m]",
-                            "chosen", lo=0.0)
-    starts_per_room: int = _f(8, "rooms: start points drawn per room", "chosen", lo=1)
+                            "chosen; at most 10 m (longer than a room; the kernel is 8 "
+                            "lengths wide: 1e9 m asked for TiB)", lo=0.0, hi=10.0)
+    starts_per_room: int = _f(8, "rooms: start points drawn per room", "chosen; at most "
+                                 "10^4", lo=1, hi=10**4)
     start: str = _f("known", "where a path starts (docs/model.md, \"Where a path starts\"): "
                     "known (the pose is as well known as right after a marker sighting), "
                     "marker (unknown until a marker is seen: every path's first pose must "
@@ -207,7 +240,8 @@ class TrajectoriesConfig(_Section):
                                       "degrees", lo=0.0, lo_open=True, hi=180.0)
     walkers: int = _f(1, "chained: the trajectories are split into this many consecutive "
                       "blocks of (nearly) equal size, each walked in order by one walker "
-                      "whose first trip starts at a known pose", "chosen: one walker", lo=1)
+                      "whose first trip starts at a known pose", "chosen: one walker; at "
+                      "most 10^6, as count", lo=1, hi=_COUNT_HI)
     sampling: str = _f("default", "default (each generator's own design: evenly spaced "
                        "straight offsets, a shared seeded pool of starts_per_room start cells, "
                        "every lane route once before repeats, routes pair by pair) or iid "
@@ -341,7 +375,8 @@ class ZoneConfig(_Section):
     polygon: tuple = _f((), "[[zones]]: polygon [[x, y], ...] the bound applies in [m]",
                         "scenario choice")
     xi_m: float = _f(PlacementConfig().xi_m, "[[zones]]: the bound on f(P) in the zone "
-                     "(required) [m]", "scenario choice", lo=0.0, lo_open=True)
+                     "(required) [m]", "scenario choice; at most 100 m, as [placement] "
+                     "xi_m", lo=0.0, lo_open=True, hi=100.0)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -526,6 +561,9 @@ def load_scenario(name_or_path: str | Path | Scenario) -> Scenario:
         raise InputError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"scenario file {str(path)!r} cannot be read: {exc}") from None
+    except RecursionError:
+        raise InputError(f"scenario file {str(path)!r} is not valid TOML: it nests its "
+                         f"arrays or tables too deeply") from None
     return scenario_from_mapping(data, source=source, base_dir=path.parent, builtin=is_builtin,
                                  default_name=path.stem)
 
@@ -798,7 +836,8 @@ def make_candidates(plan, scenario: Scenario) -> tuple[np.ndarray, np.ndarray, i
     fixed = np.zeros(0, np.int64)
     n_new = 0
     if cfg.fixed_path:
-        marks = read_points_csv(cfg.fixed_path, plan, what="fixed-marker CSV")
+        marks = read_points_csv(cfg.fixed_path, plan, what="fixed-marker CSV",
+                                allow_empty=True)
         n_before = len(cands)
         cands, fixed = merge_points(cands, marks)
         n_new = len(cands) - n_before
@@ -887,8 +926,10 @@ def scenario_input_files(scenario: Scenario) -> list[Path]:
             continue
         if (f == ros_yaml or f.suffix.lower() in (".yaml", ".yml")) and f.is_file():
             try:
-                doc = yaml.safe_load(f.read_bytes())
-            except (OSError, ValueError, yaml.YAMLError):  # the loader names the fault
+                doc = yaml.load(f.read_bytes(),  # libyaml: deep nesting fails at once
+                                Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+            except (OSError, ValueError, yaml.YAMLError, RecursionError):  # the loader
+                # names the fault
                 doc = None
             image = doc.get("image") if isinstance(doc, dict) else None
             if isinstance(image, str) and image:

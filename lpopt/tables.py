@@ -24,13 +24,14 @@ import functools
 import json
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from ._io import atomic_files, progress
+from ._io import atomic_files, first_line_is, is_sidecar, progress
 from .cache import solver_version
 from .cluster import dask_client, process_pool, resolve_scheduler, run_pool, run_tasks
 from .coverage import CoverageResult
@@ -43,7 +44,13 @@ from .placement import (
     prepare_cover,
     search_cover_factor,
 )
-from .plotting import plot_environment, plot_placements, plot_zeta_boxplot, save_figure
+from .plotting import (
+    is_figure_file,
+    plot_environment,
+    plot_placements,
+    plot_zeta_boxplot,
+    save_figure,
+)
 from .provenance import meta_dict
 from .scenario import (
     Environment,
@@ -429,6 +436,42 @@ def _latex(df: pd.DataFrame, spec: TableSpec) -> str:
         lines.insert(-3, r"\multicolumn{" + str(len(ns) + 2) +
                      r"}{l}{$^*$ best found within the time limit, not proven optimal} \\")
     return "\n".join(lines)
+
+
+def output_files(table: str, out_dir, *, figures: bool = True) -> list[tuple[Path, Callable]]:
+    """Every file ``lpopt reproduce TABLE --out OUT_DIR`` writes, each with a test of whether
+    an existing file there is one lpopt wrote (safe to replace), for checks before any work.
+
+    ``<table>.csv`` (its header), ``<table>.tex`` (a booktabs table), ``<table>.meta.json``
+    (an lpopt sidecar) and, with ``figures``, the PNGs of :func:`make_figures`.
+    """
+    spec = TABLES[table]
+    out = Path(out_dir)
+
+    def is_table_csv(p) -> bool:
+        return _header_starts(p, COLUMNS[:3])
+
+    def is_table_tex(p) -> bool:
+        return first_line_is(p, r"\begin{table}[t]")
+
+    files = [(out / f"{spec.key}.csv", is_table_csv), (out / f"{spec.key}.tex", is_table_tex),
+             (out / f"{spec.key}.meta.json", is_sidecar)]
+    if figures:
+        if spec.key == "table3":
+            names = ["fig3_corridor_n1.png", "fig3_corridor_n5.png", "fig4_zeta_boxplot.png"]
+        else:
+            names = [f"fig5_{load_scenario(s).name}_{part}.png" for s in spec.scenarios
+                     for part in ("trajectories", "n1", "n5")]
+        files += [(out / n, is_figure_file) for n in names]
+    return files
+
+
+def _header_starts(path, columns) -> bool:
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            return fh.readline().strip().split(",")[:len(columns)] == list(columns)
+    except OSError:
+        return False
 
 
 def write_table(run: TableRun, out_dir) -> list[Path]:

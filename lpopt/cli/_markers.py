@@ -19,7 +19,7 @@ def _sidecar(placement) -> dict:
     """The placement's ``.meta.json`` as a dict; {} when missing or unreadable."""
     try:
         data = json.loads(Path(meta_path(placement)).read_text())
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):
         return {}
     return data if isinstance(data, dict) else {}
 
@@ -48,7 +48,11 @@ def placement_markers(placement, env) -> tuple[np.ndarray, np.ndarray]:
     xy = read_placement_csv(placement, candidates_xy=env.candidates)
     cols = pd.read_csv(placement, comment="#", nrows=0).columns
     if "candidate" in cols and len(xy):
-        cand = pd.read_csv(placement, comment="#")["candidate"].to_numpy(np.int64)
+        # read_placement_csv checked the indices it uses; a row it does not check (an
+        # installed marker's) may hold anything: no index there
+        raw = pd.to_numeric(pd.read_csv(placement, comment="#")["candidate"], errors="coerce")
+        ok = np.isfinite(raw.to_numpy(float)) & (raw.to_numpy(float) == np.round(raw.to_numpy(float)))
+        cand = np.where(ok, np.nan_to_num(raw.to_numpy(float), nan=-1.0), -1.0).astype(np.int64)
     else:
         cand = np.full(len(xy), -1, np.int64)
     return xy, cand

@@ -6,6 +6,8 @@ import re
 
 import click
 
+from ..checks import max_workers
+from ..cluster import resolve_scheduler
 from ..errors import InputError
 from ..problem import CoverageProblem
 from ..solvers import METHODS, solve
@@ -41,15 +43,34 @@ def method_option(default: str):
                         help="Solver method (see --help).")
 
 
+def _check_workers(ctx, param, value):
+    """``--workers`` above 4 per CPU is refused before any work (not clipped: a number the
+    user typed is not silently changed)."""
+    cap = max_workers()
+    if value is not None and value > cap:
+        raise click.BadParameter(f"at most {cap} (4 per CPU of this machine: more processes "
+                                 f"only compete for the cores, and each holds its own copy of "
+                                 f"the arrays); got {value}", ctx=ctx, param=param)
+    return value
+
+
+def _check_scheduler(ctx, param, value):
+    """``--scheduler`` (or ``$LPOPT_DASK_SCHEDULER``) checked before any work: a scheduler
+    file that does not exist is named at once."""
+    resolve_scheduler(value)  # InputError: one line, exit 2
+    return value
+
+
 def workers_option(default: int):
     return click.option("--workers", default=default, show_default=True,
-                        type=click.IntRange(min=1),
+                        type=click.IntRange(min=1), callback=_check_workers,
                         help="Processes that generate clauses in parallel (one trajectory "
-                             "batch each; 1 runs in this process).")
+                             "batch each; 1 runs in this process; at most 4 per CPU).")
 
 
 def scheduler_option(what: str = "Clause generation"):
     return click.option("--scheduler", default=None, metavar="ADDRESS",
+                        callback=_check_scheduler,
                         help=f"{what} on Dask: 'local' starts a LocalCluster of --workers "
                              "processes, an address (tcp://host:8786) or a scheduler file "
                              "(*.json) uses a running cluster (default: "

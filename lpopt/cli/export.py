@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import click
@@ -42,6 +43,26 @@ def _format_of(fmt: str | None, out: str) -> str:
             return name
     raise InputError(f"--out {out}: cannot tell the format from {suffix or 'no suffix'!r}; "
                      f"pass --format ({', '.join(FORMATS)})")
+
+
+#: Largest |--z| [m]: a marker on the floor, a wall or a ceiling of the floor it maps.
+MAX_Z_M = 100.0
+
+#: Placement statuses whose markers do not meet what was asked (``lpopt place`` exit 4):
+#: every export of such a placement says so.
+_FAILED = {"NOT_FOUND": "no safe cover factor was found (place --miss-prob); these are the "
+                        "best markers tried, not a safe placement",
+           "NOT_CERTIFIED": "the --guarantee was not certified within --max-rounds; these "
+                            "markers hold on the sample, not for the building"}
+
+
+def placement_warning(placement, meta: dict) -> str | None:
+    """The warning every export of ``placement`` carries when its sidecar's status is
+    NOT_FOUND or NOT_CERTIFIED; None otherwise."""
+    status = (meta or {}).get("status")
+    if status not in _FAILED:
+        return None
+    return f"placement {placement} is marked {status}: {_FAILED[status]}"
 
 
 def _same_kind(fmt: str):
@@ -92,6 +113,9 @@ def export_cmd(scenario, placement, fmt, out, aruco_dict, frame_id, z_m, rows_pe
     scenario and the placement.
     """
     set_quiet(as_json)
+    if not math.isfinite(z_m) or abs(z_m) > MAX_Z_M:
+        raise InputError(f"--z: the marker height must be a finite number within "
+                         f"{MAX_Z_M:g} m of the floor [m], got {z_m!r}")
     fmt = _format_of(fmt, out)
     scen, meta = placement_scenario(scenario, placement, rgbd)
     guard_output(out, suffixes=FORMATS[fmt],
@@ -105,10 +129,14 @@ def export_cmd(scenario, placement, fmt, out, aruco_dict, frame_id, z_m, rows_pe
     table = marker_table(env.plan, xy, candidates=cand, aruco_dict=aruco_dict)
     info = {"scenario": scen.name, "placement": str(placement), "n_markers": len(table),
             "aruco_dict": aruco_dict}
+    warning = placement_warning(placement, meta)
+    if warning is not None:
+        info.update(placement_status=meta["status"], warning=warning)
     record = json.dumps(meta_dict(scenario=scen.to_dict(), placement=str(placement),
                                   placement_meta=meta or None, format=fmt,
                                   aruco_dict=aruco_dict, frame_id=frame_id, z_m=z_m,
-                                  n_markers=len(table)),
+                                  n_markers=len(table),
+                                  **({"warning": warning} if warning else {})),
                         indent=2, sort_keys=True, default=str)
     n_pages = None
     with atomic_files(out, meta_path(out)) as (tmp, tmp_meta):
@@ -121,9 +149,13 @@ def export_cmd(scenario, placement, fmt, out, aruco_dict, frame_id, z_m, rows_pe
             Path(tmp).write_text(markers_yaml(
                 table, frame_id=frame_id, z_m=z_m,
                 comment=f"scenario {scen.name}, placement {placement}, {len(table)} markers"
-                        + (f", Aruco {aruco_dict}" if aruco_dict else "")), encoding="utf-8")
+                        + (f", Aruco {aruco_dict}" if aruco_dict else "")
+                        + (f"\nWARNING: {warning}" if warning else "")), encoding="utf-8")
         else:
-            pages = install_sheet(env, table, title=f"{scen.name} ({Path(placement).name})",
+            title = f"{scen.name} ({Path(placement).name})"
+            if warning:
+                title = f"{meta['status']}, not a safe placement: {title}"
+            pages = install_sheet(env, table, title=title,
                                   rows_per_page=rows_per_page)
             write_pages(pages, tmp)
             n_pages = len(pages)
@@ -133,6 +165,9 @@ def export_cmd(scenario, placement, fmt, out, aruco_dict, frame_id, z_m, rows_pe
                "n_outside_rooms": int((table["room"] == "").sum()),
                "min_wall_distance_m": float(table["wall_distance_m"].min()) if len(table)
                else None}
+    if warning:
+        summary.update(placement_status=meta["status"], warning=warning)
+        click.echo(f"warning: {warning}", err=True)
     if as_json:
         emit_json(summary)
     else:

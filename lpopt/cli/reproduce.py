@@ -6,8 +6,8 @@ import time
 
 import click
 
-from .._io import set_quiet
-from ..tables import TIME_LIMIT_S, make_figures, run_table, write_table
+from .._io import check_folder, guard_output, set_quiet
+from ..tables import TIME_LIMIT_S, make_figures, output_files, run_table, write_table
 from . import emit_json, main
 from ._options import scheduler_option, workers_option
 
@@ -24,12 +24,25 @@ from ._options import scheduler_option, workers_option
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of every solver.")
 @click.option("--no-cache", is_flag=True, help="Rebuild every coverage matrix.")
 @click.option("--no-figures", is_flag=True, help="Tables only.")
+@click.option("--force", is_flag=True,
+              help="Replace files in --out that lpopt did not write (a table3.csv of another "
+                   "kind).")
 @click.option("--json", "as_json", is_flag=True,
               help="Print one JSON object (files and timings).")
-def reproduce_cmd(what, out_dir, workers, scheduler, time_limit_s, seed, no_cache, no_figures, as_json):
-    """Recompute the seed's Table III (corridor) and/or Table IV (Willow, clinic) with exact optima."""
+def reproduce_cmd(what, out_dir, workers, scheduler, time_limit_s, seed, no_cache, no_figures,
+                  force, as_json):
+    """Recompute the seed's Table III (corridor) and/or Table IV (Willow, clinic) with exact optima.
+
+    Every file it would write in --out is checked first, like every command's output: a
+    file there that lpopt did not write is replaced only with --force.
+    """
     set_quiet(as_json)
     tables = ["table3", "table4"] if what == "all" else [what]
+    check_folder(out_dir, folder=True)
+    for table in tables:
+        for path, same_kind in output_files(table, out_dir, figures=not no_figures):
+            guard_output(path, option="--out", same_kind=same_kind, force=force,
+                         sidecar=False)
     report = {}
     for table in tables:
         t0 = time.perf_counter()

@@ -9,6 +9,7 @@ import click
 import numpy as np
 
 from .._io import atomic_files, first_line_is, guard_output, set_quiet
+from ..checks import check_work
 from ..errors import InputError
 from ..guarantee import clopper_pearson_upper, fresh_scenario
 from ..missed import success_probability
@@ -38,7 +39,7 @@ def _placement_meta(placement) -> dict | None:
         return None
     try:
         data = json.loads(meta.read_text())
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, RecursionError) as exc:
         raise InputError(f"placement sidecar {meta}: not readable JSON ({exc}); "
                          f"remove it or pass --force") from None
     if not isinstance(data, dict):
@@ -138,6 +139,10 @@ def verify_cmd(scenario, placement, rgbd, miss_prob, runs, seed, n_paths, confid
             raise InputError(f"placement {placement}: {why}; verify it on the scenario it was "
                              f"made for, or pass --force")
     env = build_environment(scen)
+    if runs:  # the Monte Carlo's cost, before it starts (issue 29)
+        steps = sum(t.n_steps for t in env.trajectories)
+        check_work([(f"--runs {runs} Monte Carlo runs x {steps} steps of the "
+                     f"{len(env.trajectories)} trajectories", float(runs) * steps)], "verify")
     # candidate indices are checked against this scenario's candidates unless --force
     # verifies the markers' coordinates on another scenario
     xy = read_placement_csv(placement, candidates_xy=None if force else env.candidates)

@@ -198,7 +198,8 @@ def candidate_grid(plan: FloorPlan, camera: CameraConfig, *, grid: str = "square
     return pts[order]
 
 
-def read_points_csv(path, plan: FloorPlan, *, what: str = "candidate CSV") -> np.ndarray:
+def read_points_csv(path, plan: FloorPlan, *, what: str = "candidate CSV",
+                    allow_empty: bool = False) -> np.ndarray:
     """Positions from a CSV with columns ``x_m, y_m`` (others ignored), all in free space.
 
     Parameters
@@ -208,6 +209,9 @@ def read_points_csv(path, plan: FloorPlan, *, what: str = "candidate CSV") -> np
         Every point must lie in its free space (boundary included, 1 mm tolerance).
     what : str
         How the file is named in messages.
+    allow_empty : bool
+        Whether a file with a header and no rows is fine (installed markers: none yet); a
+        candidate file without a row would leave nothing to place.
 
     Returns
     -------
@@ -240,6 +244,9 @@ def read_points_csv(path, plan: FloorPlan, *, what: str = "candidate CSV") -> np
         raise InputError(f"{where} line {r + 2}: x_m and y_m must be finite numbers, got "
                          f"{df['x_m'].iloc[r]!r}, {df['y_m'].iloc[r]!r}")
     xy = xy.reshape(-1, 2)
+    if not len(xy) and not allow_empty:
+        raise InputError(f"{where} has a header but no rows; expected one row (x_m,y_m) per "
+                         f"candidate position")
     if len(xy):
         region = plan.free.buffer(SAME_POSITION_M)
         shapely.prepare(region)
@@ -272,6 +279,8 @@ def read_allowed_areas(path) -> Polygon:
         raise InputError(f"{where} does not exist") from None
     except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise InputError(f"{where} is not readable JSON ({exc})") from None
+    except RecursionError:
+        raise InputError(f"{where} nests its arrays or objects too deeply to read") from None
     feats = data.get("features") if isinstance(data, dict) else None
     if not isinstance(feats, list):
         raise InputError(f"{where} must be a FeatureCollection with a features list")

@@ -504,6 +504,9 @@ def _read_json(path: Path):
         return json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputError(f"GeoJSON file {str(path)!r} is not valid JSON: {exc}") from None
+    except RecursionError:
+        raise InputError(f"GeoJSON file {str(path)!r} nests its arrays or objects too deeply "
+                         f"to read (a GeoJSON file needs a few levels)") from None
 
 
 def load_geojson(path: str | Path, *, min_wall_length_m: float = 0.0) -> FloorPlan:
@@ -545,7 +548,13 @@ def load_geojson(path: str | Path, *, min_wall_length_m: float = 0.0) -> FloorPl
                          f"got {wall_mode!r}")
     free_parts, rooms, keepouts, lines = [], [], [], []
     for i, feat in enumerate(feats):
-        props = (feat or {}).get("properties") or {}
+        if not isinstance(feat, dict):
+            raise InputError(f"{where} feature {i}: must be a GeoJSON Feature object, got "
+                             f"{type(feat).__name__} {str(feat)[:40]!r}")
+        props = feat.get("properties") or {}
+        if not isinstance(props, dict):
+            raise InputError(f"{where} feature {i}: properties must be an object, got "
+                             f"{type(props).__name__}")
         kind = props.get("kind")
         label = f"{where} feature {i}" + (f" ({props['name']!r})" if "name" in props else "")
         if kind not in _GEOJSON_KINDS:

@@ -76,6 +76,12 @@ _LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 WALL_THICKNESS_M = 0.1
 
 
+#: Largest absolute vertex coordinate [pixels] of a level: the traffic editor draws on a
+#: floor-plan image, and 10^7 pixels at 1 cm per pixel is 100 km. A vertex beyond it (1e308)
+#: made a measurement's length infinite and its scale 0, which entered the mean scale.
+MAX_PIXEL = 1e7
+
+
 def _where(path: Path, level: str | None = None) -> str:
     return f"RMF building file {str(path)!r}" + (f" level {level!r}" if level is not None else "")
 
@@ -95,6 +101,9 @@ def _read(path: Path) -> dict:
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise InputError(f"{where} is not valid YAML{at}: {problem}") from None
+    except RecursionError:
+        raise InputError(f"{where} is not an rmf building file: it nests too deeply to "
+                         f"read") from None
     if not isinstance(data, dict) or not isinstance(data.get("levels"), dict) \
             or not data["levels"]:
         raise InputError(f"{where} is not an rmf building file: it needs a 'levels' mapping "
@@ -132,6 +141,10 @@ class _Level:
                     and math.isfinite(c) for c in v[:2]):
                 raise InputError(f"{where} vertex {i}: must be [x, y, z, name, ...] with finite "
                                  f"numbers x and y, got {v!r}")
+            if max(abs(v[0]), abs(v[1])) > MAX_PIXEL:
+                raise InputError(f"{where} vertex {i}: x and y must be within {MAX_PIXEL:g} "
+                                 f"pixels of the origin (a floor-plan image), got "
+                                 f"[{v[0]!r}, {v[1]!r}]")
             xy.append((float(v[0]), float(v[1])))
             names.append(str(v[3]) if len(v) > 3 and isinstance(v[3], str) else "")
         self.px = np.asarray(xy, dtype=float)
@@ -185,9 +198,9 @@ class _Level:
             dist = _param(params, "distance")
             px = float(np.linalg.norm(self.px[a] - self.px[b]))
             if isinstance(dist, bool) or not isinstance(dist, (int, float)) \
-                    or not math.isfinite(dist) or dist <= 0:
+                    or not math.isfinite(dist) or not 0 < dist <= 1e5:
                 raise InputError(f"{self.where} measurement {i}: distance must be a number "
-                                 f"> 0 [m], got {dist!r}")
+                                 f"in (0, 1e5] [m] (a measurement on one floor), got {dist!r}")
             if px <= 0:
                 raise InputError(f"{self.where} measurement {i}: vertices {a} and {b} coincide "
                                  f"(zero pixel length)")

@@ -329,12 +329,18 @@ def read_ros_map(yaml_path: str | Path) -> OccupancyGrid:
     yaml_path = Path(yaml_path)
     where = f"map YAML {str(yaml_path)!r}"
     try:
-        meta = yaml.safe_load(yaml_path.read_text(encoding="utf-8"))
+        # libyaml's safe loader where installed: it refuses deep nesting at once, where
+        # the pure-Python one takes seconds per thousand levels before a RecursionError
+        meta = yaml.load(yaml_path.read_text(encoding="utf-8"),
+                         Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
     except FileNotFoundError:
         raise InputError(f"{where} does not exist") from None
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
         msg = str(exc).replace("\n", " ")
         raise InputError(f"{where} cannot be parsed: {msg}") from None
+    except RecursionError:
+        raise InputError(f"{where} cannot be parsed: it nests too deeply (a map YAML is one "
+                         f"mapping of image, resolution, origin)") from None
     if not isinstance(meta, dict):
         raise InputError(f"{where} must be a mapping with image, resolution, origin, got "
                          f"{type(meta).__name__}")

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import logging
 import math
 import weakref
@@ -36,6 +37,7 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.sparse import csgraph
 
 from .._io import atomic_open
+from ..checks import check_memory
 from .._lazy import njit
 from ..errors import InputError
 from .floorplan import FloorPlan
@@ -984,7 +986,9 @@ class _RoomWalker:
         result = None
         sigma_m = self.smoothing_m
         for _ in range(3):
-            curve = dense if sigma_m == 0 else np.column_stack(
+            # a kernel below a thousandth of a sample smooths nothing (and 1e-300 divided
+            # by zero inside scipy)
+            curve = dense if sigma_m < 1e-3 * dense_ds else np.column_stack(
                 [gaussian_filter1d(dense[:, i], sigma_m / dense_ds, mode="nearest")
                  for i in range(2)])
             result = _follow(curve, speed, ts_s)
@@ -1719,14 +1723,40 @@ def save_trajectories_csv(path: str | Path, trajs: Sequence[Trajectory]) -> None
 
 
 def _open_csv(path, where: str):
-    """``path`` opened for ``csv.reader``; a missing or unreadable file is one InputError
-    naming ``where``."""
+    """``path``'s text, for ``csv.reader`` (:func:`_csv_reader`); a missing or unreadable
+    file, or one that is not UTF-8 text, is one InputError naming ``where``."""
     try:
-        return open(path, newline="", encoding="utf-8")
+        data = Path(path).read_bytes()
     except FileNotFoundError:
         raise InputError(f"{where} does not exist") from None
     except OSError as exc:
         raise InputError(f"{where} cannot be read: {exc}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{where} is not UTF-8 text (byte 0x{data[exc.start]:02x} at offset "
+                         f"{exc.start}); expected a CSV file") from None
+    return io.StringIO(text, newline="")
+
+
+def _csv_reader(fh, where: str):
+    """``csv.reader`` rows of ``fh``; a row the csv module cannot split (a NUL byte, an
+    unclosed quote at the end) is one InputError naming ``where`` and the line."""
+    reader = csv.reader(fh)
+    try:
+        yield from reader
+    except csv.Error as exc:
+        raise InputError(f"{where} line {reader.line_num}: not a CSV row ({exc})") from None
+
+
+#: Largest absolute coordinate [m] and time [s] of a CSV row: 10^7 m is beyond any
+#: building's map frame; 10^9 s is 31 years of logging. Beyond them path lengths and step
+#: counts overflow (a waypoint time of 1e308 gave an OverflowError).
+_MAX_COORD_M = 1e7
+_MAX_TIME_S = 1e9
+#: Bytes per trajectory step while paths are built and held (as
+#: :data:`lpopt.scenario._TRAJ_BYTES_PER_STEP`).
+_BYTES_PER_STEP = 64
 
 
 def load_trajectories_csv(path: str | Path, *, ts_s: float, plan: FloorPlan | None = None,
@@ -1766,7 +1796,7 @@ def load_trajectories_csv(path: str | Path, *, ts_s: float, plan: FloorPlan | No
     fh = _open_csv(path, where)
     groups: dict[str, list] = {}
     with fh:
-        reader = csv.reader(fh)
+        reader = _csv_reader(fh, where)
         header = next(reader, None)
         if header is None:
             raise InputError(f"{where} is empty; expected header {','.join(CSV_COLUMNS)}")
@@ -1793,6 +1823,9 @@ def load_trajectories_csv(path: str | Path, *, ts_s: float, plan: FloorPlan | No
                                  f"x_m..omega_radps numbers, got {row}") from None
             if not all(math.isfinite(v) for v in vals):
                 raise InputError(f"{where} line {line_no}: values must be finite, got {row}")
+            if max(abs(vals[0]), abs(vals[1])) > _MAX_COORD_M:
+                raise InputError(f"{where} line {line_no}: x_m, y_m must be within "
+                                 f"{_MAX_COORD_M:g} m of the origin, got {row}")
             if w_col is not None:
                 weights[name] = _row_weight(row[w_col], weights.get(name), where, line_no,
                                             name)
@@ -1801,6 +1834,9 @@ def load_trajectories_csv(path: str | Path, *, ts_s: float, plan: FloorPlan | No
                 raise InputError(f"{where} line {line_no}: trajectory {name!r} step must be "
                                  f"{len(g)} (steps run 0..K-1 in order), got {step}")
             g.append(vals)
+    if not groups:
+        raise InputError(f"{where} has a header but no rows; expected one row per sample "
+                         f"({','.join(CSV_COLUMNS)})")
     out = []
     for name, rows in groups.items():
         a = np.asarray(rows, dtype=float)
@@ -1960,7 +1996,7 @@ def waypoint_trajectories(path: str | Path, *, speed_mps: float, ts_s: float,
     lines: dict[str, list] = {}
     weights: dict[str, float] = {}
     with fh:
-        reader = csv.reader(fh)
+        reader = _csv_reader(fh, where)
         header = next(reader, None)
         if header is None:
             raise InputError(f"{where} is empty; expected header "
@@ -1992,6 +2028,12 @@ def waypoint_trajectories(path: str | Path, *, speed_mps: float, ts_s: float,
                                  f"{row}") from None
             if not all(math.isfinite(v) for v in vals):
                 raise InputError(f"{where} line {line_no}: values must be finite, got {row}")
+            if max(abs(vals[0]), abs(vals[1])) > _MAX_COORD_M:
+                raise InputError(f"{where} line {line_no}: x_m, y_m must be within "
+                                 f"{_MAX_COORD_M:g} m of the origin, got {row}")
+            if has_t and abs(vals[2]) > _MAX_TIME_S:
+                raise InputError(f"{where} line {line_no}: t_s must be within "
+                                 f"{_MAX_TIME_S:g} s of 0, got {row[col['t_s']]!r}")
             if name != last:
                 if name in seen_done:
                     raise InputError(f"{where} line {line_no}: rows of trajectory {name!r} "
@@ -2048,16 +2090,31 @@ def waypoint_trajectories(path: str | Path, *, speed_mps: float, ts_s: float,
         length = float(np.linalg.norm(np.diff(poly, axis=0), axis=1).sum())
         if has_t:
             speed = length / float(a[-1, 2] - a[0, 2])
-            if not 0 < speed <= 5.0:
+            if not 0.01 <= speed <= 5.0:
                 raise InputError(f"{where}: trajectory {name!r} has a mean speed of "
-                                 f"{speed:.3g} m/s from its timestamps; expected (0, 5] m/s")
+                                 f"{speed:.3g} m/s from its timestamps; expected 0.01-5 m/s "
+                                 f"(a walker that moves)")
         if length < speed * ts_s:
             raise InputError(f"{where}: trajectory {name!r} is {length:.3g} m long, shorter "
                              f"than one step ({speed * ts_s:.3g} m at ts_s = {ts_s:g})")
         weight = weights.get(name, default_weight)
         ds = min(0.02, speed * ts_s / 4)
         prepared.append((name, poly, speed, weight, ds))
-        if sampling == "default":
+    # the steps every trajectory will hold, before any is made (copies or count x the
+    # file's paths)
+    steps = [float(np.linalg.norm(np.diff(poly, axis=0), axis=1).sum()) / (speed * ts_s) + 1
+             for _, poly, speed, _, _ in prepared]
+    n_traj = len(prepared) * copies if sampling == "default" or count is None else count
+    total = (copies * sum(steps) if sampling == "default" or count is None
+             else count * max(steps))
+    check_memory([(f"{total:.3g} trajectory steps ({n_traj} trajectories: "
+                   + (f"{len(prepared)} paths of {where} x copies = {copies}"
+                      if sampling == "default" or count is None
+                      else f"count = {count} draws of the {len(prepared)} paths of {where}")
+                   + f", ts_s = {ts_s:g})", total * _BYTES_PER_STEP)],
+                 "the waypoint trajectories")
+    if sampling == "default":
+        for name, poly, speed, weight, ds in prepared:
             for c in range(copies):
                 follow(poly, speed, ds, name if copies == 1 else f"{name}#{c}", weight)
     if sampling == "iid":
