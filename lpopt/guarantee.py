@@ -314,6 +314,9 @@ class GuaranteeRound:
     added : tuple of int
         Indices (in the check batch) of the violating paths whose clauses were added for the
         next round (empty for the last round).
+    new_markers, dropped_markers : tuple of int
+        Candidate indices the round's placement added to and dropped from the previous
+        round's (``augment`` never drops one).
     """
 
     round: int
@@ -333,6 +336,8 @@ class GuaranteeRound:
     check_s: float
     clauses_s: float = 0.0
     added: tuple = ()
+    new_markers: tuple = ()
+    dropped_markers: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -367,6 +372,7 @@ class GuaranteeResult:
     added_paths: int
     runtime_s: float
     coverage: CoverageResult = field(repr=False, default=None)
+    strategy: str = "augment"
 
     @property
     def status(self) -> str:
@@ -388,7 +394,11 @@ class GuaranteeResult:
 
     def summary(self) -> dict:
         """JSON-able (the ``guarantee`` entry of ``place --json`` and the sidecar)."""
+        union = self.outcome.placement.info.get("union")
         return {"status": self.status, "certified": self.certified, "eps": self.eps,
+                "strategy": self.strategy,
+                "union_objective": None if union is None else union["objective"],
+                "union_lower_bound": None if union is None else union["lower_bound"],
                 "confidence": self.confidence, "statement": self.statement(),
                 "sample_paths": self.sample_paths, "sample_seed": self.sample_seed,
                 "added_paths": self.added_paths, "n_rounds": len(self.rounds),
@@ -406,6 +416,7 @@ def place_with_guarantee(scenario: Scenario, cov: CoverageResult, *, eps: float,
                          time_limit=None, seed: int = 0, options=None, fixed=None,
                          env: Environment | None = None, max_rounds: int = MAX_ROUNDS,
                          workers: int = 1, show_progress: bool = False,
+                         strategy: str = "augment",
                          solve=place_on_coverage) -> GuaranteeResult:
     """Constraint generation until a fresh batch shows the placement holds for the generator.
 
@@ -429,6 +440,10 @@ def place_with_guarantee(scenario: Scenario, cov: CoverageResult, *, eps: float,
     workers : int
         Processes for the added paths' clause generation.
     show_progress : bool
+    strategy : {"augment", "resolve"}
+        How a round after the first places: ``augment`` (default) keeps the previous
+        round's markers and adds the fewest that cover the new clauses; ``resolve`` solves
+        the whole problem again (warm-started from the previous placement). See Notes.
     solve : callable
         The placement function (``place_on_coverage``'s signature); a test seam.
 
@@ -444,10 +459,22 @@ def place_with_guarantee(scenario: Scenario, cov: CoverageResult, *, eps: float,
     1 - alpha_r)`` paths, alpha_r = (1 - C) / 2^r, seed :func:`fresh_seed` ``(scenario,
     seed, r)``) and verify the placement on it with the full EKF; no violating path: stop,
     certified. Otherwise the violating paths' clauses are generated and added, and the next
-    round solves again; with ``method = "highs"`` it is warm-started from the previous
-    placement completed greedily on the new clauses. A round whose solver returns no
-    placement ends the procedure (NOT_CERTIFIED, that round's status).
+    round places again. A round whose solver returns no placement ends the procedure
+    (NOT_CERTIFIED, that round's status).
+
+    ``augment`` only ever adds markers. An extra marker adds camera updates and never
+    raises f(P) anywhere (the covariance recursion is monotone), so every path that stayed
+    within xi in an earlier check still does and the violation probability never rises from
+    round to round. ``resolve`` re-optimises over all clauses so far, which may move markers
+    and open holes where earlier checks found none: on the clinic (L1, n = 1, EPS = 0.01) it
+    ran 8 rounds at 18, 18, 18, 18, 20, 20, 20, 20 markers with 1-5 violating check paths in
+    every round and was not certified (docs/model.md, "Holding beyond the sample"). With ``augment`` and more than one round, the returned placement's
+    lower bound is that of the exact problem over every clause it was built on (a solve of
+    that problem, warm-started from the placement, ``info["union"]``), so its gap says what
+    keeping the earlier markers cost; its status is OPTIMAL only when that bound proves it.
     """
+    if strategy not in ("augment", "resolve"):
+        raise InputError(f"strategy: must be 'augment' or 'resolve', got {strategy!r}")
     if isinstance(max_rounds, bool) or not isinstance(max_rounds, int) or max_rounds < 1:
         raise InputError(f"max_rounds: must be an integer >= 1, got {max_rounds!r}")
     cover_n = check_cover_n(cover_n)
@@ -467,8 +494,13 @@ def place_with_guarantee(scenario: Scenario, cov: CoverageResult, *, eps: float,
     outcome = None
     for r in range(1, max_rounds + 1):
         ts = time.perf_counter()
-        outcome = solve(current, cover_n=cover_n, method=method, time_limit=time_limit,
-                        seed=seed, options=options, fixed=fixed, initial=previous)
+        if previous is not None and strategy == "augment":
+            keep = previous if fixed is None else np.union1d(previous, np.asarray(fixed))
+            outcome = solve(current, cover_n=cover_n, method=method, time_limit=time_limit,
+                            seed=seed, options=options, fixed=keep)
+        else:
+            outcome = solve(current, cover_n=cover_n, method=method, time_limit=time_limit,
+                            seed=seed, options=options, fixed=fixed, initial=previous)
         solve_s = time.perf_counter() - ts
         pl = outcome.placement
         n_markers = 0 if pl.selected is None else int(len(pl.selected))
@@ -486,18 +518,26 @@ def place_with_guarantee(scenario: Scenario, cov: CoverageResult, *, eps: float,
                                   seed=check_seed, confidence=confidence,
                                   show_progress=show_progress)
         check_s = time.perf_counter() - tc
+        now = np.asarray(pl.selected, dtype=np.int64)
+        before = np.zeros(0, np.int64) if previous is None else previous
         rounds.append(GuaranteeRound(
             r, current.n_trajectories, current.n_clauses, status, n_markers,
             n_markers - n_prev if previous is not None else n_markers, pl.objective,
             pl.lower_bound, check_seed, check.n_paths, alpha / 2 ** r, check.n_violating,
-            check.upper_bound, solve_s, check_s))
+            check.upper_bound, solve_s, check_s,
+            new_markers=tuple(int(i) for i in np.setdiff1d(now, before)),
+            dropped_markers=tuple(int(i) for i in np.setdiff1d(before, now))))
         log.info("guarantee round %d: %d markers (%s) on %d paths; check batch of %d paths "
                  "(seed %d): %d violating", r, n_markers, status, current.n_trajectories,
                  check.n_paths, check_seed, check.n_violating)
         if check.n_violating == 0:
+            outcome = _with_union_bound(outcome, current, rounds, strategy, solve,
+                                        cover_n=cover_n, method=method,
+                                        time_limit=time_limit, seed=seed, options=options,
+                                        fixed=fixed)
             return GuaranteeResult(outcome, True, float(eps), confidence, tuple(rounds),
                                    cov.n_trajectories, int(scenario.trajectories.seed), added,
-                                   time.perf_counter() - t0, current)
+                                   time.perf_counter() - t0, current, strategy)
         if r == max_rounds:
             break
         tg = time.perf_counter()
@@ -514,6 +554,44 @@ def place_with_guarantee(scenario: Scenario, cov: CoverageResult, *, eps: float,
         rounds[-1] = dataclasses.replace(rounds[-1], added=tuple(int(i) for i in bad),
                                          clauses_s=time.perf_counter() - tg)
         previous = np.asarray(pl.selected, dtype=np.int64)
+    outcome = _with_union_bound(outcome, current, rounds, strategy, solve, cover_n=cover_n,
+                                method=method, time_limit=time_limit, seed=seed,
+                                options=options, fixed=fixed)
     return GuaranteeResult(outcome, False, float(eps), confidence, tuple(rounds),
                            cov.n_trajectories, int(scenario.trajectories.seed), added,
-                           time.perf_counter() - t0, current)
+                           time.perf_counter() - t0, current, strategy)
+
+
+def _with_union_bound(outcome: PlaceOutcome, current: CoverageResult, rounds: list,
+                      strategy: str, solve, *, cover_n, method, time_limit, seed, options,
+                      fixed) -> PlaceOutcome:
+    """``augment`` after several rounds: the placement's cost over all its clauses and the
+    bound of the exact problem on them (the solver's answer counts only the last round's
+    additions)."""
+    pl = outcome.placement
+    if strategy != "augment" or len(rounds) < 2 or pl.selected is None:
+        return outcome
+    sel = np.asarray(pl.selected, dtype=np.int64)
+    costs = np.asarray(current.problem.costs, dtype=float)
+    free = np.zeros(costs.shape[0], bool)
+    if fixed is not None:
+        free[np.asarray(fixed, dtype=np.int64)] = True
+    cost = float(costs[sel][~free[sel]].sum())
+    union = solve(current, cover_n=cover_n, method=method, time_limit=time_limit, seed=seed,
+                  options=options, fixed=fixed, initial=sel).placement
+    lb = union.lower_bound
+    if lb is not None:
+        lb = min(float(lb), cost)
+    proven = lb is not None and cost <= lb + 1e-9
+    info = {**pl.info, "strategy": "augment",
+            "union": {"objective": union.objective, "lower_bound": union.lower_bound,
+                      "status": union.status.name, "runtime_s": round(union.runtime_s, 3),
+                      "note": "the exact problem over every clause the placement was built "
+                              "on; its placement is not checked on fresh paths"}}
+    placement = dataclasses.replace(
+        pl, objective=cost, lower_bound=lb,
+        gap=None if lb is None or cost <= 0 else (cost - lb) / cost,
+        status=Status.OPTIMAL if proven else Status.FEASIBLE, info=info,
+        message=pl.message if proven else "markers of earlier rounds kept (augment); the "
+                                          "bound is the exact problem's over the same clauses")
+    return dataclasses.replace(outcome, placement=placement)

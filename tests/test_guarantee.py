@@ -177,13 +177,36 @@ def test_guarantee_placement_is_feasible_on_every_batch_it_used(guaranteed):
     assert chk.n_violating == 0
 
 
-def test_guarantee_rounds_only_add_markers_to_the_need(guaranteed):
+def test_augment_only_adds_markers_and_bounds_the_union(guaranteed):
     s, cov, res = guaranteed
-    # each round's problem holds the previous one's clauses, so its optimum never drops
+    assert res.strategy == "augment"
+    assert all(r.dropped_markers == () for r in res.rounds)
+    sizes = [r.n_markers for r in res.rounds]
+    assert sizes == sorted(sizes)
+    assert sizes[-1] == len(res.outcome.placement.selected)
+    assert sum(len(r.new_markers) for r in res.rounds) == sizes[-1]
+    plain = place_on_coverage(cov, method="highs").placement
+    pl = res.outcome.placement
+    assert pl.objective == len(pl.selected) >= plain.objective
+    if len(res.rounds) > 1:  # the exact problem over the same clauses bounds it from below
+        union = pl.info["union"]
+        assert plain.objective <= union["lower_bound"] <= union["objective"] <= pl.objective
+        assert pl.lower_bound == union["lower_bound"]
+        assert (pl.status.name == "OPTIMAL") == (pl.lower_bound == pl.objective)
+
+
+def test_resolve_strategy_reoptimises_every_round():
+    s = _small_corridor()
+    cov = build_coverage(s, show_progress=False)
+    res = place_with_guarantee(s, cov, eps=0.05, confidence=0.9, strategy="resolve",
+                               max_rounds=4)
+    assert res.strategy == "resolve" and 1 <= len(res.rounds) <= 4
+    # each round's problem holds the previous one's clauses: its optimum never drops
     objs = [r.objective for r in res.rounds if r.status == "OPTIMAL"]
     assert objs == sorted(objs)
-    plain = place_on_coverage(cov, method="highs").placement
-    assert res.outcome.placement.objective >= plain.objective
+    assert check_feasible(res.coverage.problem, res.outcome.placement.selected).ok
+    with pytest.raises(InputError, match="strategy"):
+        place_with_guarantee(s, cov, eps=0.05, strategy="other")
 
 
 def test_guarantee_gives_up_after_max_rounds_without_certifying():

@@ -114,6 +114,12 @@ def coverage_cmd(scenario, rgbd, out, workers, scheduler, reference, force, as_j
                    "--confidence, that at most EPS of its paths exceed xi.")
 @click.option("--max-rounds", type=click.IntRange(min=1), default=8, show_default=True,
               help="With --guarantee: rounds of constraint generation before giving up.")
+@click.option("--guarantee-strategy", type=click.Choice(["augment", "resolve"]),
+              default="augment", show_default=True,
+              help="With --guarantee: after the first round keep the markers and add the "
+                   "fewest that fix the violating paths (augment: the violation rate never "
+                   "rises), or solve all clauses again (resolve: fewer markers per round, "
+                   "may move markers and open new holes).")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False),
               help="Placement CSV to write (candidate,x_m,y_m).")
 @click.option("--fixed", "fixed_csv", type=click.Path(dir_okay=False), default=None,
@@ -132,7 +138,8 @@ def coverage_cmd(scenario, rgbd, out, workers, scheduler, reference, force, as_j
 @_FORCE
 @_JSON
 def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, solver_options, miss_prob,
-              confidence, guarantee_eps, max_rounds, out, fixed_csv, budget, pareto_csv,
+              confidence, guarantee_eps, max_rounds, guarantee_strategy, out, fixed_csv,
+              budget, pareto_csv,
               workers, scheduler, no_cache, force, as_json):
     """Place landmarks for SCENARIO and write them as CSV.
 
@@ -212,7 +219,7 @@ def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, solver_options,
                                     cover_n=cover_n, method=method, time_limit=time_limit,
                                     seed=seed, options=options or None, fixed=fixed, env=env,
                                     max_rounds=max_rounds, workers=workers,
-                                    show_progress=not as_json)
+                                    show_progress=not as_json, strategy=guarantee_strategy)
         outcome = gres.outcome
         extra = {"guarantee": gres.summary()}
         search_status = "FOUND" if gres.certified else "NOT_CERTIFIED"
@@ -274,8 +281,12 @@ def place_cmd(scenario, rgbd, cover_n, method, time_limit, seed, solver_options,
                        + (f"wrote {out}" if pl.selected is not None else "nothing written"))
             click.echo(f"  {g['statement']}")
             click.echo(f"  sample: {g['sample_paths']} paths (seed {g['sample_seed']}); "
-                       f"{g['added_paths']} violating fresh paths added; total "
-                       f"{g['runtime_s']:.1f} s")
+                       f"{g['added_paths']} violating fresh paths added ({g['strategy']}); "
+                       f"total {g['runtime_s']:.1f} s"
+                       + ("" if g["union_lower_bound"] is None else
+                          f"; the exact problem over the same clauses needs >= "
+                          f"{g['union_lower_bound']:g} markers (its optimum found: "
+                          f"{g['union_objective']:g})"))
             for r in g["rounds"]:
                 click.echo(f"  round {r['round']}: {r['n_markers']} markers "
                            f"({r['markers_added']:+d}, {r['status']}, solve {r['solve_s']:.1f} s) "
