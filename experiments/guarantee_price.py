@@ -73,6 +73,8 @@ def main(argv=None) -> int:
     ap.add_argument("--confidence", type=float, default=0.95)
     ap.add_argument("--time-limit", type=float, default=300.0,
                     help="per exact solve (per round with --guarantee) [s]")
+    ap.add_argument("--strategy", default="augment", choices=["augment", "resolve"],
+                    help="place_with_guarantee's strategy for rounds after the first")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", default=str(ROOT / "results" / "guarantee_price.csv"))
     ap.add_argument("--resume", action="store_true",
@@ -128,7 +130,8 @@ def main(argv=None) -> int:
                         g = place_with_guarantee(scen, cov, eps=eps,
                                                  confidence=args.confidence, cover_n=n,
                                                  method="highs", time_limit=args.time_limit,
-                                                 seed=0, env=env, workers=args.workers)
+                                                 seed=0, env=env, workers=args.workers,
+                                                 strategy=args.strategy)
                         out = g.outcome
                         c_used = g.coverage
                         build_paths = g.coverage.n_trajectories
