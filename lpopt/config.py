@@ -2,8 +2,11 @@
 
 Every field has a documented default and a source (``field(metadata=...)``); every value is
 validated at construction, so a bad value is an :class:`~lpopt.errors.InputError` naming the
-section, key, requirement and value. Lengths are metres, angles in the TOML are degrees,
-times seconds. :func:`section_from_mapping` builds a section from a TOML table and rejects
+section, key, requirement and value. Every numeric key has a range (``lo``/``hi`` of its
+field, :func:`value_range`; ``lpopt scenarios --defaults`` prints it) chosen so that a value
+inside it is physically sensible and cannot overflow, hang or exhaust memory, and a value
+outside it is refused before any work; the field's ``source`` says why. Lengths are metres,
+angles in the TOML are degrees, times seconds. :func:`section_from_mapping` builds a section from a TOML table and rejects
 unknown keys by name.
 
 The defaults describe the FriWalk (a Trionic Walker 12er with encoders on the rear wheels, a
