@@ -33,7 +33,10 @@ def _command(scenario: Path, out: Path) -> list[str]:
 
 def _arrays(path: Path) -> dict:
     with np.load(path, allow_pickle=False) as z:
-        data = {k: z[k] for k in z.files if k != "meta"}
+        # the digest covers the meta, whose runtime_s differs between runs: the arrays and
+        # the meta without runtime_s are compared instead
+        data = {k: z[k] for k in z.files if k not in ("meta", "digest")}
+        assert "digest" in z.files
         meta = json.loads(str(z["meta"]))
     meta.pop("runtime_s", None)
     return {"arrays": data, "meta": meta}
