@@ -81,7 +81,10 @@ def _one_shot(scenario) -> CoverageResult:
 def _npz(cov: CoverageResult, path: Path) -> dict:
     cov.save(path)
     with np.load(path, allow_pickle=False) as z:
-        data = {k: z[k] for k in z.files if k != "meta"}
+        # the digest covers the meta, whose runtime_s differs between runs: the arrays and
+        # the meta without runtime_s are compared instead
+        data = {k: z[k] for k in z.files if k not in ("meta", "digest")}
+        assert "digest" in z.files
         meta = json.loads(str(z["meta"]))
     meta.pop("runtime_s")
     return {"arrays": data, "meta": meta}
