@@ -8,7 +8,9 @@ For every building, cover factor and sensor set, four placements are made:
 - ``routes``: the exact placement on the route-covering paths (``[trajectories] kind =
   "routes"``: every ordered pair of reachable rooms once, start and end cells drawn in the
   rooms); not for the corridor, which has one room (its straight paths already walk every
-  lateral offset band both ways).
+  lateral offset band both ways);
+- ``routes+g0.001``: ``--guarantee 0.001`` with the route-covering paths as the sample (the
+  scenario with ``kind = "routes"``; its fresh paths are the rooms generator's, i.i.d.).
 
 Each placement is then verified with the full EKF on the same ``--eval-seeds`` fresh batches
 of ``--eval-paths`` paths (``sampling = "iid"``, trajectory seeds 9001, 9002, ...), which none
@@ -54,7 +56,7 @@ HERE = Path(__file__).resolve().parent
 BUILDINGS = {"corridor": "corridor", "willow": "willow", "clinic": "clinic",
              "clinic_L2": str(HERE / "clinic_L2.toml")}
 EVAL_SEED0 = 9001
-VARIANTS = ("sample", "g0.01", "g0.001", "routes")
+VARIANTS = ("sample", "g0.01", "g0.001", "routes", "routes+g0.001")
 
 
 def _key(xy: np.ndarray) -> tuple:
@@ -107,7 +109,7 @@ def main(argv=None) -> int:
                 for variant in args.variants:
                     if (building, sensors, n, variant) in done:
                         continue
-                    if variant == "routes" and base.floorplan.kind == "corridor":
+                    if variant.startswith("routes") and base.floorplan.kind == "corridor":
                         continue
                     t0 = time.perf_counter()
                     info = {"rounds": 0, "added_paths": 0, "certified": None,
@@ -126,11 +128,16 @@ def main(argv=None) -> int:
                                                 time_limit=args.time_limit)
                         build_paths = c_used.n_trajectories
                     else:
-                        eps = float(variant[1:])
-                        g = place_with_guarantee(scen, cov, eps=eps,
+                        gscen, gcov = scen, cov
+                        if variant.startswith("routes+"):
+                            gscen = scen.replace(trajectories={"kind": "routes"})
+                            gcov = coverage_for(gscen, env=build_environment(gscen),
+                                                workers=args.workers, show_progress=False)
+                        eps = float(variant.rpartition("+")[2][1:])
+                        g = place_with_guarantee(gscen, gcov, eps=eps,
                                                  confidence=args.confidence, cover_n=n,
                                                  method="highs", time_limit=args.time_limit,
-                                                 seed=0, env=env, workers=args.workers,
+                                                 seed=0, workers=args.workers,
                                                  strategy=args.strategy)
                         out = g.outcome
                         c_used = g.coverage
