@@ -29,7 +29,8 @@ Usage::
         [--cover 1 5] [--sensors no_rgbd rgbd] [--variants sample g0.01 g0.001 routes]
         [--eval-seeds 5] [--eval-paths 1000] [--time-limit 300] [--out results/guarantee_price.csv]
 
-``clinic_L2`` is ``experiments/clinic_L2.toml`` (the open-rmf clinic's level L2, shipped in
+``python experiments/guarantee_price.py --table results/guarantee_price_*.csv`` prints the
+README's table of those files. ``clinic_L2`` is ``experiments/clinic_L2.toml`` (the open-rmf clinic's level L2, shipped in
 ``lpopt/data/rmf``); the other buildings are built-in scenarios.
 """
 
@@ -63,7 +64,39 @@ def _key(xy: np.ndarray) -> tuple:
     return tuple(sorted(map(tuple, np.round(np.asarray(xy, float), 6).tolist())))
 
 
+def markdown_table(files) -> str:
+    """The README's table from result CSVs: one row per building, sensors and n; one column
+    per variant, "markers (violating of evaluation paths)", certified or not."""
+    df = pd.concat([pd.read_csv(f) for f in files], ignore_index=True)
+    order = {v: i for i, v in enumerate(VARIANTS)}
+    heads = {"sample": "sample optimum", "g0.01": "--guarantee 0.01",
+             "g0.001": "--guarantee 0.001", "routes": "routes optimum",
+             "routes+g0.001": "routes + --guarantee 0.001"}
+    variants = sorted(df["variant"].unique(), key=order.get)
+    lines = ["| building | sensors | n | " + " | ".join(heads[v] for v in variants) + " |",
+             "|---|---|---|" + "---|" * len(variants)]
+    for (b, sens, n), g in df.groupby(["building", "sensors", "cover_n"], sort=False):
+        cells = []
+        for v in variants:
+            r = g[g["variant"] == v]
+            if r.empty:
+                cells.append("-")
+                continue
+            r = r.iloc[0]
+            cell = f"{int(r.n_markers)} ({int(r.eval_violating_total)}/{int(r.eval_paths)})"
+            if v.startswith("g") or "+g" in v:
+                cell += f", {int(r.rounds)} rd" + ("" if r.certified else ", NOT_CERTIFIED")
+            cells.append(cell)
+        lines.append(f"| {b} | {sens.replace('_', '-')} | {n} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
+    if argv is None:
+        argv = sys.argv[1:]
+    if argv[:1] == ["--table"]:
+        print(markdown_table(argv[1:]))
+        return 0
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--buildings", nargs="+", default=list(BUILDINGS), choices=list(BUILDINGS))
     ap.add_argument("--cover", nargs="+", type=int, default=[1, 5])
