@@ -185,7 +185,9 @@ def main(argv=None) -> int:
                                 "guarantee_seeds": ";".join(map(str, seeds)),
                                 "check_paths": ";".join(str(r.check_paths) for r in g.rounds),
                                 "markers_per_round": ";".join(str(r.n_markers)
-                                                              for r in g.rounds)}
+                                                              for r in g.rounds),
+                                "violating_per_round": ";".join(str(r.n_violating)
+                                                                for r in g.rounds)}
                     place_s = time.perf_counter() - t0
                     pl = out.placement
                     xy = np.asarray(c_used.candidates)[pl.selected] if pl.selected is not None \
