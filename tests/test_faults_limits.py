@@ -91,17 +91,20 @@ def test_check_cover_n_upper_bound():
 
 # --- scenarios whose arrays cannot fit ---------------------------------------------------
 
-@pytest.mark.parametrize("section, key, value", [
-    ("trajectories", "count", "10000000"),
-    ("floorplan", "length_m", "1e6"),
-    ("robot", "ts_s", "1e-6"),
+# values inside each key's range (issue 29: count <= 10^6, length_m <= 10 km) whose arrays
+# still exceed the limit: 10^6 corridor paths are 1.2e9 steps (75 GB); 100 paths of 10 km
+# are 1.7e7 steps (1.1 GB)
+@pytest.mark.parametrize("section, key, value, limit_gb", [
+    ("trajectories", "count", "1000000", "4"),
+    ("floorplan", "length_m", "1e4", "0.5"),
+    ("robot", "ts_s", "1e-6", "4"),
 ])
-def test_scenario_too_big_for_memory_is_one_line(tmp_path, section, key, value):
+def test_scenario_too_big_for_memory_is_one_line(tmp_path, section, key, value, limit_gb):
     scen = tmp_path / "big.toml"
     scen.write_text(f'name = "big"\n[{section}]\n{key} = {value}\n')
     line = _one_error_line(_lpopt(["coverage", str(scen), "--out", "c.npz"], tmp_path,
-                                  env_extra={MAX_MEMORY_ENV: "4"}))
-    assert key in line and "GiB" in line and MAX_MEMORY_ENV in line, line
+                                  env_extra={MAX_MEMORY_ENV: limit_gb}))
+    assert key in line and ("GiB" in line or "MiB" in line) and MAX_MEMORY_ENV in line, line
     assert not (tmp_path / "c.npz").exists()
 
 
