@@ -123,6 +123,22 @@ MAX_STEPS_ENV = "LPOPT_MAX_STEPS"
 MAX_STEPS = 10**9
 
 
+def _positive_env(name: str, unit: str) -> float | None:
+    """The positive finite number environment variable ``name`` holds (None when unset or
+    blank); anything else is an InputError naming the variable, the unit and the text."""
+    text = os.environ.get(name, "").strip()
+    if not text:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise InputError(f"environment variable {name} must be a positive number of {unit}; "
+                         f"got {text!r}")
+    return value
+
+
 def check_work(parts: list[tuple[str, float]], what: str) -> None:
     """Refuse a job whose EKF steps would run for hours, before starting it.
 
@@ -132,16 +148,9 @@ def check_work(parts: list[tuple[str, float]], what: str) -> None:
     part, its parameters and the estimate, and how to raise the limit.
     """
     total = float(sum(n for _, n in parts))
-    text = os.environ.get(MAX_STEPS_ENV, "").strip()
-    if text:
-        try:
-            limit = float(text)
-        except ValueError:
-            limit = math.nan
-        if not (math.isfinite(limit) and limit > 0):
-            raise InputError(f"environment variable {MAX_STEPS_ENV} must be a positive "
-                             f"number of EKF steps; got {text!r}")
-        source = f"{MAX_STEPS_ENV} = {text}"
+    limit = _positive_env(MAX_STEPS_ENV, "EKF steps")
+    if limit is not None:
+        source = f"{MAX_STEPS_ENV} = {os.environ[MAX_STEPS_ENV].strip()}"
     else:
         limit, source = float(MAX_STEPS), f"the default limit ({MAX_STEPS_ENV})"
     if total <= limit:
@@ -167,15 +176,8 @@ def available_memory_bytes() -> int | None:
     InputError
         ``LPOPT_MAX_MEMORY_GB`` is set but not a positive number.
     """
-    text = os.environ.get(MAX_MEMORY_ENV, "").strip()
-    if text:
-        try:
-            gb = float(text)
-        except ValueError:
-            gb = math.nan
-        if not (math.isfinite(gb) and gb > 0):
-            raise InputError(f"environment variable {MAX_MEMORY_ENV} must be a positive "
-                             f"number of GB; got {text!r}")
+    gb = _positive_env(MAX_MEMORY_ENV, "GB")
+    if gb is not None:
         return int(gb * 1e9)
     try:
         with open("/proc/meminfo", encoding="ascii") as fh:
