@@ -75,6 +75,9 @@ def markdown_table(files) -> str:
     variants = sorted(df["variant"].unique(), key=order.get)
     lines = ["| building | sensors | n | " + " | ".join(heads[v] for v in variants) + " |",
              "|---|---|---|" + "---|" * len(variants)]
+    border = {b: i for i, b in enumerate(BUILDINGS)}
+    df = df.assign(_b=df["building"].map(border)).sort_values(["_b", "sensors", "cover_n"],
+                                                               kind="stable")
     for (b, sens, n), g in df.groupby(["building", "sensors", "cover_n"], sort=False):
         cells = []
         for v in variants:
@@ -86,6 +89,8 @@ def markdown_table(files) -> str:
             cell = f"{int(r.n_markers)} ({int(r.eval_violating_total)}/{int(r.eval_paths)})"
             if v.startswith("g") or "+g" in v:
                 cell += f", {int(r.rounds)} rd" + ("" if r.certified else ", NOT_CERTIFIED")
+            elif r.status != "OPTIMAL":
+                cell += f", {r.status} (bound {r.lower_bound:g})"
             cells.append(cell)
         lines.append(f"| {b} | {sens.replace('_', '-')} | {n} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
