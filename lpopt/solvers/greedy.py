@@ -17,7 +17,7 @@ from .result import Placement, Status, check_options, make_placement
 
 __all__ = ["greedy", "greedy_prune", "seed_greedy", "seed_greedy_order", "SEED_GREEDY_OPTIONS",
            "seed_greedy_kernel", "greedy_order", "prune", "greedy_kernel", "prune_kernel",
-           "kernel_arrays", "heap_push", "heap_pop"]
+           "kernel_arrays", "heap_push", "heap_pop", "heapify", "heap_replace_top"]
 
 #: Problems with at most this many nonzeros run the greedy and prune kernels interpreted
 #: when numba is not loaded yet (``lpopt._lazy.run_small``): scp41 (nnz 3,970) takes about
@@ -52,13 +52,8 @@ def heap_push(keys, ids, n, key, j):
 
 
 @njit(cache=True)
-def heap_pop(keys, ids, n):
-    key = keys[0]
-    j = ids[0]
-    n -= 1
-    keys[0] = keys[n]
-    ids[0] = ids[n]
-    i = 0
+def heap_sift_down(keys, ids, n, i):
+    """Move entry ``i`` of the heap ``keys[:n], ids[:n]`` down to its place."""
     while True:
         left = 2 * i + 1
         if left >= n:
@@ -73,7 +68,33 @@ def heap_pop(keys, ids, n):
             i = child
         else:
             break
+
+
+@njit(cache=True)
+def heap_pop(keys, ids, n):
+    """Remove the least ``(key, id)``; returns it and the new size."""
+    key = keys[0]
+    j = ids[0]
+    n -= 1
+    keys[0] = keys[n]
+    ids[0] = ids[n]
+    heap_sift_down(keys, ids, n, 0)
     return key, j, n
+
+
+@njit(cache=True)
+def heapify(keys, ids, n):
+    """Make ``keys[:n], ids[:n]`` (in any order) a heap in O(n) (Floyd)."""
+    for i in range(n // 2 - 1, -1, -1):
+        heap_sift_down(keys, ids, n, i)
+
+
+@njit(cache=True)
+def heap_replace_top(keys, ids, n, key):
+    """Give the least entry the key ``key`` (not smaller) and move it to its place: a pop
+    and a push of the same id in one sift."""
+    keys[0] = key
+    heap_sift_down(keys, ids, n, 0)
 
 
 @njit(cache=True)
