@@ -61,6 +61,19 @@ def _instance(seed, n_rows=40, n_cols=30, density=0.15, cover=1, kind="integer")
     return CoverageProblem(dense, None, costs, name=f"c{seed}").with_cover(cover)[0]
 
 
+def _instance_by_seed(seed, **kwargs):
+    """:func:`_instance` with unit, integer or real costs as ``seed % 3``."""
+    return _instance(seed, kind=("unit", "integer", "real")[seed % 3], **kwargs)
+
+
+def _greedy_mask(arrays: Arrays) -> np.ndarray:
+    """A feasible start: the greedy on the plain costs (u = 0)."""
+    sel = np.zeros(arrays.n_cols, bool)
+    greedy_on_lagrangian_costs(arrays, arrays.need.copy(), np.ones(arrays.n_cols, bool),
+                               np.zeros(arrays.n_rows), sel)
+    return sel
+
+
 def _dense_cover(p: CoverageProblem, mask) -> np.ndarray:
     return p.matrix.toarray().astype(np.int64) @ np.asarray(mask, dtype=np.int64)
 
@@ -222,48 +235,44 @@ def test_step_rule_keeps_the_best_bound_and_its_multipliers(seed):
 
 # ------------------------------------------------------------------ primal greedy
 
-def _cft_greedy_by_hand(p, resid, active, u, selected):
-    """CFT's greedy the slow way: every pick recomputes every score."""
+def _cft_scores(p, resid, active, u, selected):
+    """CFT's greedy scores the slow way (inf where a column cannot be picked)."""
     dense = p.matrix.toarray().astype(bool)
-    resid = resid.copy()
-    selected = selected.copy()
-    picks = []
-    while np.any(resid > 0):
-        best, bj = np.inf, -1
-        for j in range(p.n_cols):
-            if selected[j] or not active[j]:
-                continue
-            open_rows = dense[:, j] & (resid > 0)
-            mu = int(open_rows.sum())
-            if mu == 0:
-                continue
-            gamma = p.costs[j] - float(np.sum(u[open_rows]))
-            score = gamma / mu if gamma > 0 else gamma * mu
-            if score < best:
-                best, bj = score, j
-        if bj < 0:
-            break
-        picks.append(bj)
-        selected[bj] = True
-        resid[dense[:, bj]] -= 1
-        resid = np.maximum(resid, 0)
-    return picks
+    scores = np.full(p.n_cols, np.inf)
+    for j in range(p.n_cols):
+        open_rows = dense[:, j] & (resid > 0)
+        mu = int(open_rows.sum())
+        if selected[j] or not active[j] or mu == 0:
+            continue
+        gamma = p.costs[j] - float(np.sum(u[open_rows]))
+        scores[j] = gamma / mu if gamma > 0 else gamma * mu
+    return scores
 
 
 @pytest.mark.parametrize("seed", range(8))
 def test_the_greedy_picks_the_least_cft_score_every_time(seed):
-    kind = ["unit", "integer", "real"][seed % 3]
-    p = _instance(seed + 10, n_rows=25, n_cols=20, density=0.2, cover=1 + seed % 3,
-                  kind=kind)
+    p = _instance_by_seed(seed + 9, n_rows=25, n_cols=20, density=0.2, cover=1 + seed % 3)
     a = Arrays.of(p)
     rng = np.random.default_rng(seed)
     u = np.zeros(p.n_rows) if seed % 4 == 0 else rng.exponential(3.0, p.n_rows)  # u = 0: ties
     active = rng.random(p.n_cols) < 0.9
     sel = np.zeros(p.n_cols, bool)
     picks, n_open = greedy_on_lagrangian_costs(a, a.need.copy(), active, u, sel)
-    assert picks.tolist() == [int(j) for j in _cft_greedy_by_hand(p, a.need, active, u,
-                                                                  np.zeros(p.n_cols, bool))]
-    assert sel.tolist() == np.isin(np.arange(p.n_cols), picks).tolist()
+    # replay the picks: each has the least score of its turn (up to the rounding of the
+    # kernel's incremental scores), the lowest index of the least when they tie exactly
+    resid, taken = a.need.copy(), np.zeros(p.n_cols, bool)
+    for j in picks:
+        scores = _cft_scores(p, resid, active, u, taken)
+        least = scores.min()
+        assert scores[j] <= least + 1e-9 * max(1.0, abs(least))
+        if seed % 4 == 0:
+            assert j == np.flatnonzero(scores == least)[0]
+        taken[j] = True
+        resid = np.maximum(resid - p.matrix.toarray()[:, j], 0)
+    assert n_open == int(np.count_nonzero(resid))
+    if n_open:          # rows left open: no active column covers one of them
+        assert np.all(np.isinf(_cft_scores(p, resid, active, u, taken)))
+    assert sel.tolist() == taken.tolist()
     assert (n_open == 0) == _feasible(p, sel)
 
 
@@ -301,9 +310,7 @@ def test_local_search_never_costs_more_and_keeps_feasibility(p, seed, passes):
 
 @pytest.mark.parametrize("seed", range(4))
 def test_weighting_search_offers_only_cheaper_feasible_placements(seed):
-    kind = ["unit", "integer", "real"][seed % 3]
-    p = _instance(seed + 20, n_rows=40, n_cols=30, density=0.12, cover=1 + seed % 2,
-                  kind=kind)
+    p = _instance_by_seed(seed + 21, n_rows=40, n_cols=30, density=0.12, cover=1 + seed % 2)
     a = Arrays.of(p)
     start = np.ones(p.n_cols, bool)
     state = start_state(a, start)
@@ -342,10 +349,7 @@ def test_the_core_keeps_the_incumbent_and_maps_its_columns():
     p = _instance(7, n_rows=10, n_cols=200, density=0.1, kind="integer")
     full = Arrays.of(p)
     inc = Incumbent(p.costs, True, 0.0, 0.0)
-    sel = np.zeros(p.n_cols, bool)
-    greedy_on_lagrangian_costs(full, full.need.copy(), np.ones(p.n_cols, bool),
-                               np.zeros(p.n_rows), sel)
-    inc.offer(np.flatnonzero(sel), "greedy")
+    inc.offer(np.flatnonzero(_greedy_mask(full)), "greedy")
     core = Core(p, full, enabled=True, per_row=1)
     u = initial_multipliers(full)
     lval = core.build(u, inc)
@@ -402,9 +406,7 @@ def test_refinement_fixes_part_of_the_incumbent_covering_pi_of_the_rows(pi):
     ctx = _context(p)
     core = Core(p, ctx.full, enabled=False, per_row=5)
     core.build(None, ctx.incumbent)
-    sel = np.zeros(p.n_cols, bool)
-    greedy_on_lagrangian_costs(ctx.full, ctx.full.need.copy(), np.ones(p.n_cols, bool),
-                               np.zeros(p.n_rows), sel)
+    sel = _greedy_mask(ctx.full)
     ctx.incumbent.offer(np.flatnonzero(sel), "greedy")
     phases = ThreePhase(ctx, core, WeightingSearch(0.0, False))
     fixed = phases.refinement_fixing(initial_multipliers(ctx.full), pi)
@@ -447,8 +449,7 @@ def test_lp_roundings_offer_feasible_placements_only():
 @settings(max_examples=20, **SETTINGS)
 @given(st.integers(0, 10**6), st.integers(1, 400))
 def test_the_driver_respects_the_iteration_budget(seed, max_iterations):
-    p = _instance(seed % 1000, n_rows=60, n_cols=45, density=0.08, cover=1 + seed % 3,
-                  kind=["unit", "integer", "real"][seed % 3])
+    p = _instance_by_seed(seed, n_rows=60, n_cols=45, density=0.08, cover=1 + seed % 3)
     opts = {"max_iterations": max_iterations, "lp_init": False, "layers": False}
     search = Search(p, _opts(p, opts), None, seed)
     with pytest.raises(Stop):
