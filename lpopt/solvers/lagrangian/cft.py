@@ -227,14 +227,14 @@ class ThreePhase:
         """
         core = self.core
         arrays = core.arrays
-        cp_, cr, need = arrays.col_ptr, arrays.col_rows, arrays.need
+        need = arrays.need
         sel = core.mask_of(self.ctx.incumbent.columns)
         cover = arrays.coverage(sel)
         cols = np.flatnonzero(sel)
         value(arrays, u, core.rcost)
         delta = np.empty(cols.size)
         for t, j in enumerate(cols):
-            rows = cr[cp_[j]:cp_[j + 1]]
+            rows = arrays.rows_of(j)
             share = (cover[rows] - need[rows]) / np.maximum(cover[rows], 1)
             delta[t] = max(core.rcost[j], 0.0) + float(np.sum(u[rows] * share))
         order = cols[np.lexsort((cols, delta))]
@@ -247,7 +247,7 @@ class ThreePhase:
             if n_cov >= goal:
                 break
             fixed[j] = True
-            rows = cr[cp_[j]:cp_[j + 1]]
+            rows = arrays.rows_of(j)
             before = covered_by[rows] >= need[rows]
             covered_by[rows] += 1
             after = covered_by[rows] >= need[rows]

@@ -74,11 +74,11 @@ class Search:
         u = initial_multipliers(ctx.full)
         ctx.incumbent.bound_u = u.copy()
         ctx.incumbent.offer_bound(value(ctx.full, u) if not self.core.enabled else -np.inf, u)
-        u, started = self._starting_multipliers(u)
+        u, given = self._starting_multipliers(u)
         if self.start_x is not None:
             lp_roundings(ctx, self.start_x)
         self.core.build(u, ctx.incumbent)
-        if started:
+        if given:
             # no LP primal to round: the greedy on the starting Lagrangian costs instead, so
             # that the weighting search starts from it rather than from the plain greedy
             self.phases.heuristic_solution(u, ctx.full.need.copy(),

@@ -171,9 +171,8 @@ def initial_multipliers(arrays: Arrays) -> np.ndarray:
     u = np.zeros(arrays.n_rows)
     live = arrays.need > 0
     sizes = np.diff(arrays.row_ptr)
-    rp, rcols = arrays.row_ptr, arrays.row_cols
     for i in np.flatnonzero(live & (sizes > 0)):
-        u[i] = ratio[rcols[rp[i]:rp[i + 1]]].min()
+        u[i] = ratio[arrays.cols_of(i)].min()
     return u
 
 

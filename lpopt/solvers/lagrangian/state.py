@@ -94,6 +94,14 @@ class Arrays:
     def n_cols(self) -> int:
         return self.col_ptr.size - 1
 
+    def rows_of(self, j: int) -> np.ndarray:
+        """The rows of column j."""
+        return self.col_rows[self.col_ptr[j]:self.col_ptr[j + 1]]
+
+    def cols_of(self, i: int) -> np.ndarray:
+        """The columns of row i."""
+        return self.row_cols[self.row_ptr[i]:self.row_ptr[i + 1]]
+
     def coverage(self, mask: np.ndarray) -> np.ndarray:
         """Selected columns in every row (int64, shape (n_rows,)) for the bool ``mask``."""
         return np.bincount(self.col_rows[np.repeat(mask, np.diff(self.col_ptr))],
