@@ -1,4 +1,9 @@
-"""Local search on a feasible placement: drop redundant columns, add-one/drop-some swaps."""
+"""Local search on a feasible placement: drop redundant columns, add-one/drop-some swaps.
+
+The tentative move (add k, drop what it makes redundant, keep or undo) stays inside
+:func:`_local_search`: as a kernel of its own, even inlined, it made the search 1.5-1.8x
+slower on scp41 and scpa1 (same answers).
+"""
 
 from __future__ import annotations
 
@@ -80,61 +85,6 @@ def _critical_neighbours(col_ptr, col_rows, need, costs, selected, cover, sel_pt
 
 
 @njit(cache=True)
-def _add_cover(col_ptr, col_rows, cover, j, delta):
-    for p in range(col_ptr[j], col_ptr[j + 1]):
-        cover[col_rows[p]] += delta
-
-
-@njit(cache=True)
-def _try_swap(col_ptr, col_rows, need, costs, selected, cover, sel_ptr, sel_idx, k, stamp,
-              tag, buf, bcost, dropped):
-    """Add the unselected column k and drop the columns it makes redundant (costliest
-    first, re-checked after each drop); keep the move when they cost more than k.
-
-    Returns (kept, cost of the dropped columns). A kept move leaves ``cover`` right and
-    ``sel_ptr``/``sel_idx`` stale; a move not kept leaves all as it was.
-    """
-    n_j, total = _critical_neighbours(col_ptr, col_rows, need, costs, selected, cover,
-                                      sel_ptr, sel_idx, k, stamp, tag, buf)
-    tol = 1e-9 * max(1.0, costs[k])
-    if total <= costs[k] + tol:
-        return False, 0.0
-    _add_cover(col_ptr, col_rows, cover, k, 1)
-    n_r = 0
-    total = 0.0
-    for a in range(n_j):
-        j = buf[a]
-        if _redundant(col_ptr, col_rows, need, cover, j):
-            buf[n_r] = j
-            bcost[n_r] = costs[j]
-            total += costs[j]
-            n_r += 1
-    if total <= costs[k] + tol:
-        _add_cover(col_ptr, col_rows, cover, k, -1)
-        return False, 0.0
-    idx = np.argsort(-bcost[:n_r], kind="mergesort")
-    n_d = 0
-    gain = 0.0
-    for a in range(n_r):
-        j = buf[idx[a]]
-        if _redundant(col_ptr, col_rows, need, cover, j):
-            _add_cover(col_ptr, col_rows, cover, j, -1)
-            selected[j] = False
-            dropped[n_d] = j
-            n_d += 1
-            gain += costs[j]
-    if gain > costs[k] + tol:
-        selected[k] = True
-        return True, gain
-    for a in range(n_d):  # undo
-        j = dropped[a]
-        selected[j] = True
-        _add_cover(col_ptr, col_rows, cover, j, 1)
-    _add_cover(col_ptr, col_rows, cover, k, -1)
-    return False, 0.0
-
-
-@njit(cache=True)
 def _local_search(row_ptr, row_cols, col_ptr, col_rows, need, costs, selected, cand,
                   max_passes):
     """Improve the feasible bool mask ``selected`` in place; returns the cost saved.
@@ -142,10 +92,10 @@ def _local_search(row_ptr, row_cols, col_ptr, col_rows, need, costs, selected, c
     Each pass (i) drops redundant columns, most expensive first, then (ii) tries, for every
     unselected column k of ``cand`` in order, to add k and drop the selected columns that
     become redundant (most expensive first, re-checked after each drop); the move is kept
-    when the dropped columns cost more than k (:func:`_try_swap`). This covers 1-for-1
-    swaps to a cheaper column and 2-for-1 (or more) swaps. Passes repeat until one finds
-    nothing or ``max_passes``. Feasibility (cover >= need on every row) holds after every
-    kept move.
+    when the dropped columns cost more than k. This covers 1-for-1 swaps to a cheaper
+    column and 2-for-1 (or more) swaps. Passes repeat until one finds nothing or
+    ``max_passes``. Feasibility (cover >= need on every row) holds after every kept
+    move.
 
     A selected column can only become redundant through k if every one of its critical
     rows (cover == need) is a row of k, so the candidates to drop are the selected columns
@@ -170,18 +120,57 @@ def _local_search(row_ptr, row_cols, col_ptr, col_rows, need, costs, selected, c
                                         saved)
         if n_drop:
             cover = _selected_rows(col_ptr, col_rows, selected, n_rows, sel_ptr, sel_idx)
+        # (ii) add one column, drop the ones it makes redundant
         for t in range(cand.size):
             k = cand[t]
             if selected[k]:
                 continue
             tag += 1
-            kept, gain = _try_swap(col_ptr, col_rows, need, costs, selected, cover, sel_ptr,
-                                   sel_idx, k, stamp, tag, buf, bcost, dropped)
-            if kept:
+            n_j, total = _critical_neighbours(col_ptr, col_rows, need, costs, selected, cover,
+                                              sel_ptr, sel_idx, k, stamp, tag, buf)
+            tol = 1e-9 * max(1.0, costs[k])
+            if total <= costs[k] + tol:
+                continue
+            for p in range(col_ptr[k], col_ptr[k + 1]):
+                cover[col_rows[p]] += 1
+            n_r = 0
+            total = 0.0
+            for a in range(n_j):
+                j = buf[a]
+                if _redundant(col_ptr, col_rows, need, cover, j):
+                    buf[n_r] = j
+                    bcost[n_r] = costs[j]
+                    total += costs[j]
+                    n_r += 1
+            if total <= costs[k] + tol:
+                for p in range(col_ptr[k], col_ptr[k + 1]):
+                    cover[col_rows[p]] -= 1
+                continue
+            idx = np.argsort(-bcost[:n_r], kind="mergesort")
+            n_d = 0
+            gain = 0.0
+            for a in range(n_r):
+                j = buf[idx[a]]
+                if _redundant(col_ptr, col_rows, need, cover, j):
+                    for p in range(col_ptr[j], col_ptr[j + 1]):
+                        cover[col_rows[p]] -= 1
+                    selected[j] = False
+                    dropped[n_d] = j
+                    n_d += 1
+                    gain += costs[j]
+            if gain > costs[k] + tol:
+                selected[k] = True
                 saved += gain - costs[k]
                 improved = True
-                cover = _selected_rows(col_ptr, col_rows, selected, n_rows, sel_ptr,
-                                       sel_idx)
+                cover = _selected_rows(col_ptr, col_rows, selected, n_rows, sel_ptr, sel_idx)
+            else:  # undo
+                for a in range(n_d):
+                    j = dropped[a]
+                    selected[j] = True
+                    for p in range(col_ptr[j], col_ptr[j + 1]):
+                        cover[col_rows[p]] += 1
+                for p in range(col_ptr[k], col_ptr[k + 1]):
+                    cover[col_rows[p]] -= 1
         if not improved:
             break
     return saved

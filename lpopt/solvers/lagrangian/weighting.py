@@ -16,7 +16,7 @@ from ..._lazy import njit
 from .state import Arrays
 
 __all__ = ["WeightingState", "WeightingSearch", "start_state", "_wls_flip", "_wls_gain",
-           "_wls_can_add", "_wls_pick_removal", "_wls_pick_entering", "_wls_init",
+           "_wls_can_add", "_wls_pick_removal", "_wls_init",
            "_weighting_search"]
 
 #: Weighting-search steps between two budget checks.
@@ -136,31 +136,6 @@ def _wls_pick_removal(slist, n_sel, score, costs, stamp, tabu):
 
 
 @njit(cache=True)
-def _wls_pick_entering(row_ptr, row_cols, col_ptr, col_rows, need, costs, sel, cover, w,
-                       stamp, row_flip, left_at, r):
-    """The unselected column of the short row r to add: the highest score per cost among
-    those configuration checking allows (:func:`_wls_can_add`), else among all; ties to the
-    least recently flipped. -1 when every column of r is selected."""
-    bk = -1
-    bv = -np.inf
-    fallback = -1
-    fv = -np.inf
-    for q in range(row_ptr[r], row_ptr[r + 1]):
-        k = row_cols[q]
-        if sel[k]:
-            continue
-        v = _wls_gain(col_ptr, col_rows, need, cover, w, k) / costs[k]
-        if v > bv or (v == bv and stamp[k] < stamp[bk]):
-            if _wls_can_add(col_ptr, col_rows, row_flip, left_at, k):
-                bv = v
-                bk = k
-        if fallback < 0 or v > fv or (v == fv and stamp[k] < stamp[fallback]):
-            fv = v
-            fallback = k
-    return fallback if bk < 0 else bk
-
-
-@njit(cache=True)
 def _wls_init(row_ptr, row_cols, col_ptr, col_rows, need, costs, start):
     """Weighting-search state for the feasible mask ``start`` (weights 1).
 
@@ -260,8 +235,24 @@ def _weighting_search(row_ptr, row_cols, col_ptr, col_rows, need, costs, sel, co
             c_now -= costs[j]
             stamp[j] = step
         r = unc[np.random.randint(0, ints[0])]
-        bk = _wls_pick_entering(row_ptr, row_cols, col_ptr, col_rows, need, costs, sel, cover,
-                                w, stamp, row_flip, left_at, r)
+        bk = -1
+        bv = -np.inf
+        fallback = -1
+        fv = -np.inf
+        for q in range(row_ptr[r], row_ptr[r + 1]):
+            k = row_cols[q]
+            if sel[k]:
+                continue
+            v = _wls_gain(col_ptr, col_rows, need, cover, w, k) / costs[k]
+            if v > bv or (v == bv and stamp[k] < stamp[bk]):
+                if _wls_can_add(col_ptr, col_rows, row_flip, left_at, k):
+                    bv = v
+                    bk = k
+            if fallback < 0 or v > fv or (v == fv and stamp[k] < stamp[fallback]):
+                fv = v
+                fallback = k
+        if bk < 0:
+            bk = fallback
         if bk >= 0:
             _wls_flip(row_ptr, col_ptr, col_rows, need, bk, True, sel, cover, w, score, slot,
                       unc, upos, slist, spos, ints, row_flip, left_at)
