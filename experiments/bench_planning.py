@@ -6,10 +6,12 @@ side:
 
 - ``trees``: one Dijkstra per start cell on the full planning grid, its predecessor array
   kept for later paths from the same cell (what ``room_trajectories`` did for every plan, and
-  still does for planning graphs of at most ``_TREE_MAX_NODES`` nodes);
+  still does for planning graphs of at most ``_TREE_MAX_NODES`` nodes,
+  :mod:`lpopt.geometry.planning`);
 - ``a*``: A* per path with a 16-landmark heuristic (the fallback above that size when the
   rooms are too few for portals);
-- ``portals``: the current planner above that size (:mod:`lpopt.geometry.portals`): shortest
+- ``portals``: the current planner above that size
+  (:mod:`lpopt.geometry.planning.portals`): shortest
   paths that cross between rooms only at portals, about one per metre of shared boundary;
   its time includes building the portal graph, printed apart too.
 
@@ -34,22 +36,19 @@ import numpy as np
 
 from lpopt.config import CameraConfig
 from lpopt.geometry import candidate_grid
+from lpopt.geometry import planning
 from lpopt.geometry import trajectories as T
 from lpopt.geometry.generate import generate_plan
-from lpopt.geometry.portals import PortalPlanner
+from lpopt.geometry.planning import AStarPlanner, PortalPlanner, TreePlanner
 from lpopt.scenario import build_environment, scenario_from_mapping
 
 SIZES = (1600, 6500, 25000)
 
 
-class _CappedTrees(dict):
-    """The tree cache of the ``trees`` run, capped at 64 trees so that the 30k-candidate
+def _capped_trees(graph, max_trees):
+    """The tree planner of the ``trees`` run, capped at 64 trees so that the 30k-candidate
     office (407k nodes, 1.6 MB a tree) stays under 4 GB; trees are rarely reused there."""
-
-    def __setitem__(self, key, value):
-        if len(self) >= 64:
-            self.pop(next(iter(self)))
-        super().__setitem__(key, value)
+    return TreePlanner(graph, 64 if max_trees is None else max_trees)
 
 
 def _same(a, b) -> bool:
@@ -59,26 +58,27 @@ def _same(a, b) -> bool:
 
 def _plan_paths(plan, paths, mode):
     grid = T._planning_grid(plan, 0.2, 0.3, 2.0, 1.0)
-    limit, stored = T._TREE_MAX_NODES, T._PORTAL_MAX_STORED
+    limit, stored = planning._TREE_MAX_NODES, planning._PORTAL_MAX_STORED
     try:
-        grid._portals = None
+        grid.large_planner = None
         if mode == "trees":
-            T._TREE_MAX_NODES = len(grid.xy) + 1
-            grid._pred = _CappedTrees()
+            planning._TREE_MAX_NODES = len(grid.xy) + 1
+            planning.TreePlanner = _capped_trees
         else:
-            T._TREE_MAX_NODES = min(limit, len(grid.xy) - 1)
-            T._PORTAL_MAX_STORED = -1 if mode == "a*" else stored
-            if mode == "a*" and grid._scratch is None:  # landmarks: part of the planning time
-                grid.path_astar(0, 0)
+            planning._TREE_MAX_NODES = min(limit, len(grid.xy) - 1)
+            planning._PORTAL_MAX_STORED = -1 if mode == "a*" else stored
+            if mode == "a*":  # landmarks: part of the planning time
+                planning.planner_for(grid).path(0, 0)
         t0 = time.perf_counter()
         trajs = T.room_trajectories(plan, count=paths, seed=0)
         dt = time.perf_counter() - t0
         if mode == "portals":
-            assert grid._portals, "the portal planner was not used"
+            assert isinstance(grid.large_planner, PortalPlanner), \
+                "the portal planner was not used"
     finally:
-        T._TREE_MAX_NODES, T._PORTAL_MAX_STORED = limit, stored
-        grid._pred = {}
-        grid._portals = None
+        planning._TREE_MAX_NODES, planning._PORTAL_MAX_STORED = limit, stored
+        planning.TreePlanner = TreePlanner
+        grid.large_planner = None
     T.check_in_free_space(plan, trajs)
     return trajs, dt
 
@@ -106,7 +106,7 @@ def main() -> None:
         grid = T._planning_grid(plan, 0.2, 0.3, 2.0, 1.0)
         t_grid = time.perf_counter() - t0
         t0 = time.perf_counter()
-        grid.path_astar(0, 0)  # builds the landmark distances (and compiles A* once)
+        AStarPlanner(grid, planning._N_LANDMARKS).path(0, 0)  # landmarks, A* compiled once
         t_land = time.perf_counter() - t0
         t0 = time.perf_counter()
         PortalPlanner(grid.graph, grid.xy, grid.room)

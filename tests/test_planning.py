@@ -13,9 +13,10 @@ import pytest
 import shapely
 from scipy.sparse import csgraph
 
+from lpopt.geometry import planning
 from lpopt.geometry import trajectories as T
 from lpopt.geometry.generate import generate_plan
-from lpopt.geometry.portals import PortalPlanner
+from lpopt.geometry.planning import AStarPlanner, PortalPlanner, TreePlanner
 
 
 @pytest.fixture(scope="module")
@@ -28,34 +29,36 @@ def grid(plan):
     return T._planning_grid(plan, 0.2, 0.3, 2.0, 1.0)
 
 
-def _cost(grid, xy):
-    # length of the path in the graph's weights, edge by edge (nodes recovered from xy)
-    node = {tuple(p): i for i, p in enumerate(grid.xy)}
-    ids = [node[tuple(p)] for p in xy]
+@pytest.fixture(scope="module")
+def astar(grid):
+    return AStarPlanner(grid, planning._N_LANDMARKS)
+
+
+def _cost(grid, ids):
+    # length of the path in the graph's weights, edge by edge
+    ids = [int(i) for i in ids]
     return sum(grid.graph[a, b] for a, b in zip(ids[:-1], ids[1:])), ids
 
 
-def test_astar_paths_are_shortest(grid):
+def test_astar_paths_are_shortest(grid, astar):
     main = np.bincount(grid.component).argmax()
     cells = np.flatnonzero(grid.component == main)
     rng = np.random.default_rng(0)
     for _ in range(25):
         s, t = (int(v) for v in rng.choice(cells, 2, replace=False))
         dist = csgraph.dijkstra(grid.graph, directed=True, indices=s)[t]
-        xy = grid.path_astar(s, t)
-        cost, ids = _cost(grid, xy)
+        cost, ids = _cost(grid, astar.path(s, t))
         assert ids[0] == s and ids[-1] == t
         assert all(grid.graph[a, b] > 0 for a, b in zip(ids[:-1], ids[1:]))  # real edges
         assert cost == pytest.approx(dist, rel=1e-12)
 
 
-def test_astar_landmark_bounds_are_admissible(grid):
+def test_astar_landmark_bounds_are_admissible(grid, astar):
     # the heuristic never exceeds the true distance (else A* could return a longer path)
     rng = np.random.default_rng(1)
     main = np.bincount(grid.component).argmax()
     cells = np.flatnonzero(grid.component == main)
-    grid.path_astar(int(cells[0]), int(cells[0]))  # builds the landmark distances
-    land = grid._scratch[5]
+    land = astar.landmarks
     t = int(rng.choice(cells))
     d = csgraph.dijkstra(grid.graph, directed=True, indices=t)
     v = cells[rng.choice(len(cells), 500)]
@@ -66,16 +69,18 @@ def test_astar_landmark_bounds_are_admissible(grid):
 
 @pytest.mark.parametrize("max_stored", [64, 0], ids=["portals", "astar"])
 def test_large_graph_planner_gives_valid_seeded_paths(plan, grid, monkeypatch, max_stored):
-    monkeypatch.setattr(T, "_TREE_MAX_NODES", 1000)
-    monkeypatch.setattr(T, "_PORTAL_MAX_STORED", max_stored)
-    monkeypatch.setattr(grid, "_portals", None)
-    assert len(grid.xy) > T._TREE_MAX_NODES
-    expanded = grid.n_expanded
+    monkeypatch.setattr(planning, "_TREE_MAX_NODES", 1000)
+    monkeypatch.setattr(planning, "_PORTAL_MAX_STORED", max_stored)
+    monkeypatch.setattr(grid, "large_planner", None)
+    monkeypatch.setattr(TreePlanner, "path", None)  # no tree may be built
+    assert len(grid.xy) > planning._TREE_MAX_NODES
     a = T.room_trajectories(plan, count=40, seed=4)
+    chosen = grid.large_planner
+    assert isinstance(chosen, AStarPlanner if max_stored == 0 else PortalPlanner)
+    expanded = chosen.counts()
     b = T.room_trajectories(plan, count=40, seed=4)
-    assert len(a) == 40 and not grid._pred  # no tree was built
-    assert (grid._portals is False) == (max_stored == 0)
-    assert (grid.n_expanded > expanded) == (max_stored == 0)  # A* ran only when chosen
+    assert len(a) == 40 and grid.large_planner is chosen  # made once, kept with the grid
+    assert (chosen.counts() != expanded) == (max_stored == 0)  # A* searched again
     assert all(np.array_equal(x.xy, y.xy) and np.array_equal(x.omega, y.omega)
                for x, y in zip(a, b))
     T.check_in_free_space(plan, a)
@@ -86,18 +91,18 @@ def test_large_graph_planner_gives_valid_seeded_paths(plan, grid, monkeypatch, m
     assert np.array_equal(ends, [[t.start_room, t.end_room] for t in a])
 
 
-def test_both_planners_find_paths_of_the_same_cost(plan, grid, monkeypatch):
+def test_both_planners_find_paths_of_the_same_cost(plan, grid, astar):
     # same draws, same cells: the tree planner and A* return shortest paths of equal cost
     # (the paths may differ only where several shortest paths tie)
     rng = np.random.default_rng(2)
     main = np.bincount(grid.component).argmax()
     cells = np.flatnonzero(grid.component == main)
+    trees = TreePlanner(grid.graph)
     for _ in range(10):
         s, t = (int(v) for v in rng.choice(cells, 2, replace=False))
-        tree = grid.path(s, t)
-        star = grid.path_astar(s, t)
+        tree = trees.path(s, t)
+        star = astar.path(s, t)
         assert _cost(grid, tree)[0] == pytest.approx(_cost(grid, star)[0], rel=1e-12)
-    grid._pred.clear()
 
 
 def test_room_of_matches_a_pass_per_room(plan):

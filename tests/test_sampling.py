@@ -18,8 +18,8 @@ from scipy import stats
 from lpopt.errors import InputError
 from lpopt.geometry import corridor, load_geojson
 from lpopt.geometry.rmf import load_rmf_building
+from lpopt.geometry.planning import TreePlanner
 from lpopt.geometry.trajectories import (
-    _PlanningGrid,
     _planning_grid,
     check_in_free_space,
     lane_trajectories,
@@ -107,13 +107,13 @@ def test_straight_counts_per_sampling():
 def _start_cells(monkeypatch, plan, **kw):
     """(trajectories, start cell of every planned path per start room) of one call."""
     seen: list[int] = []
-    real = _PlanningGrid.path
+    real = TreePlanner.path
 
-    def spy(self, source, target, max_trees=None):
+    def spy(self, source, target):
         seen.append(int(source))
-        return real(self, source, target, max_trees=max_trees)
+        return real(self, source, target)
 
-    monkeypatch.setattr(_PlanningGrid, "path", spy)
+    monkeypatch.setattr(TreePlanner, "path", spy)
     trajs = room_trajectories(plan, **kw)
     monkeypatch.undo()
     grid = _planning_grid(plan, 0.2, 0.3, 2.0, 1.0)
@@ -161,22 +161,21 @@ def test_iid_rooms_are_seeded(office):
 
 def test_tree_cache_is_bounded(office):
     grid = _planning_grid(office, 0.2, 0.3, 2.0, 1.0)
-    grid._pred.clear()
     sources = np.flatnonzero(grid.component == np.bincount(grid.component).argmax())[:40]
     target = int(sources[-1])
-    want = [grid.path(int(s), target) for s in sources[:10]]  # unbounded: 10 trees
-    assert len(grid._pred) == 10
-    grid._pred.clear()
+    unbounded = TreePlanner(grid.graph)
+    want = [unbounded.path(int(s), target) for s in sources[:10]]  # unbounded: 10 trees
+    assert len(unbounded.trees) == 10
+    planner = TreePlanner(grid.graph, max_trees=5)
     for s in sources:
-        grid.path(int(s), target, max_trees=5)
-        assert len(grid._pred) <= 5
-    assert list(grid._pred) == [int(s) for s in sources[-5:]]  # the most recent five
+        planner.path(int(s), target)
+        assert len(planner.trees) <= 5
+    assert list(planner.trees) == [int(s) for s in sources[-5:]]  # the most recent five
     # a cache hit refreshes the tree; paths do not depend on the cache
-    grid.path(int(sources[-5]), target, max_trees=5)
-    assert next(reversed(grid._pred)) == int(sources[-5])
+    planner.path(int(sources[-5]), target)
+    assert next(reversed(planner.trees)) == int(sources[-5])
     for s, p in zip(sources[:10], want):
-        assert np.array_equal(grid.path(int(s), target, max_trees=5), p)
-    grid._pred.clear()
+        assert np.array_equal(planner.path(int(s), target), p)
 
 
 # -- lanes and waypoints ------------------------------------------------------------------

@@ -1,5 +1,9 @@
 """Geometry of the environment: floor plans, candidate locations, trajectories.
 
+Floor plans (:mod:`.floorplan`, :mod:`.rosmap`, :mod:`.rmf`, :mod:`.generate`), candidate
+locations (:mod:`.candidates`), the trajectory type and its checks (:mod:`.paths`), the walk
+kinds (:mod:`.walks`) and the planning of room-to-room walks (:mod:`.planning`).
+
 Imports go one way: this package depends on :mod:`lpopt.config` and :mod:`lpopt.errors` only.
 """
 
@@ -19,10 +23,9 @@ from .floorplan import (
                          save_geojson,
 )
 from .rosmap import load_ros_map, read_pgm, read_ros_map, write_pgm, write_ros_map
-from .trajectories import (
+from .paths import Trajectory, kinematic_residual
+from .walks import (
                          CSV_COLUMNS,
-                         Trajectory,
-                         kinematic_residual,
                          load_trajectories_csv,
                          room_trajectories,
                          save_trajectories_csv,

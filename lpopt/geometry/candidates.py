@@ -15,13 +15,13 @@ import math
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import shapely
 from shapely.geometry import Polygon, shape
 from shapely.validation import explain_validity
 
 from ..config import CameraConfig
 from ..errors import InputError
+from .csvrows import CsvRows
 from .floorplan import FloorPlan
 
 __all__ = ["sda_inscribed_radius", "sector_rings", "sda_polygon", "sda_polygons",
@@ -227,22 +227,20 @@ def read_points_csv(path, plan: FloorPlan, *, what: str = "candidate CSV",
     """
     path = Path(path)
     where = f"{what} {str(path)!r}"
-    if not path.is_file():
-        raise InputError(f"{where} does not exist")
-    try:
-        df = pd.read_csv(path, comment="#", skipinitialspace=True)
-    except Exception as exc:  # noqa: BLE001 - pandas raises several parser error types
-        raise InputError(f"{where} is not a readable CSV ({exc})") from None
-    missing = [c for c in ("x_m", "y_m") if c not in df.columns]
-    if missing:
-        raise InputError(f"{where} is missing column {missing[0]!r}; expected columns x_m,y_m, "
-                         f"got {','.join(map(str, df.columns))}")
-    xy = df[["x_m", "y_m"]].apply(pd.to_numeric, errors="coerce").to_numpy(dtype=float)
-    bad = ~np.all(np.isfinite(xy), axis=1)
-    if bad.any():
-        r = int(np.argmax(bad))
-        raise InputError(f"{where} line {r + 2}: x_m and y_m must be finite numbers, got "
-                         f"{df['x_m'].iloc[r]!r}, {df['y_m'].iloc[r]!r}")
+    rows = CsvRows(path, where, ("x_m", "y_m"), comment="#", skipinitialspace=True)
+    pts, lines = [], []
+    for line_no, row in rows:
+        x, y = (row[rows.col[c]] for c in ("x_m", "y_m"))
+        try:
+            vals = [float(x), float(y)]
+        except ValueError:
+            vals = [math.nan]
+        if not all(math.isfinite(v) for v in vals):
+            raise InputError(f"{where} line {line_no}: x_m and y_m must be finite numbers, got "
+                             f"{x.strip()!r}, {y.strip()!r}")
+        pts.append(vals)
+        lines.append(line_no)
+    xy = np.asarray(pts, dtype=float)
     xy = xy.reshape(-1, 2)
     if not len(xy) and not allow_empty:
         raise InputError(f"{where} has a header but no rows; expected one row (x_m,y_m) per "
@@ -253,14 +251,14 @@ def read_points_csv(path, plan: FloorPlan, *, what: str = "candidate CSV",
         out = ~shapely.intersects_xy(region, xy[:, 0], xy[:, 1])
         if out.any():
             r = int(np.argmax(out))
-            raise InputError(f"{where} line {r + 2}: ({xy[r, 0]:.3f}, {xy[r, 1]:.3f}) m is "
+            raise InputError(f"{where} line {lines[r]}: ({xy[r, 0]:.3f}, {xy[r, 1]:.3f}) m is "
                              f"outside the free space of {plan.name!r}")
         key = np.round(xy / SAME_POSITION_M).astype(np.int64)
         _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
         dup = np.flatnonzero(first[inv.ravel()] != np.arange(len(xy)))
         if dup.size:
             r = int(dup[0])
-            raise InputError(f"{where} lines {int(first[inv.ravel()[r]]) + 2} and {r + 2} are "
+            raise InputError(f"{where} lines {lines[int(first[inv.ravel()[r]])]} and {lines[r]} are "
                              f"the same position ({xy[r, 0]:.3f}, {xy[r, 1]:.3f}) m; list each "
                              f"once")
     return xy

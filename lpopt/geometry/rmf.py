@@ -36,11 +36,11 @@ Conversion, each step a documented choice:
    edge with. A room is named after the named vertices (rmf waypoints) inside it, the first
    in file order, else ``<level>-room-NN`` (numbered top to bottom, left to right); the
    room's polygon is its face clipped to the free space.
-5. **Lanes** become a :class:`~lpopt.geometry.trajectories.LaneGraph`
+5. **Lanes** become a :class:`~lpopt.geometry.lanegraph.LaneGraph`
    (``meta["lanes"]``): lane vertices in metres, edges (one-way unless ``bidirectional``)
    and the named lane vertices as waypoints (a name used twice gets ``-2`` on its second
    vertex); ``[trajectories] kind = "lanes"`` walks it
-   (:func:`~lpopt.geometry.trajectories.lane_trajectories`).
+   (:func:`~lpopt.geometry.walks.lanes.lane_trajectories`).
 
 Lifts, models (furniture), fiducials and the drawings are ignored. Bad input is an
 :class:`~lpopt.errors.InputError` of one line naming the file, the level and the element
@@ -60,9 +60,10 @@ import yaml
 from shapely.geometry import LineString, Polygon
 from shapely.validation import explain_validity
 
+from ..config import RMF_WALL_THICKNESS_M
 from ..errors import InputError
 from .floorplan import FloorPlan, Room, _cut_openings, _polygonal, dropped_log_level
-from .trajectories import LaneGraph
+from .lanegraph import LaneGraph
 
 __all__ = ["WALL_THICKNESS_M", "rmf_levels", "load_rmf_building"]
 
@@ -72,8 +73,8 @@ log = logging.getLogger(__name__)
 _LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 #: Wall thickness of rmf_building_map_tools (``Wall.wall_thickness``, the Gazebo walls it
-#: generates) [m].
-WALL_THICKNESS_M = 0.1
+#: generates) [m]; the default of ``[floorplan] wall_thickness_m``.
+WALL_THICKNESS_M = RMF_WALL_THICKNESS_M
 
 
 #: Largest absolute vertex coordinate [pixels] of a level: the traffic editor draws on a
