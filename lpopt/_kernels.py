@@ -208,7 +208,155 @@ def _envelope(P, n, slot_of, saved, dominator, suspended_at, k, xi2_k, env_slot,
     return keep + 1
 
 
-@njit(cache=True, fastmath={"contract", "arcp", "nsz"})
+#: Floating-point freedoms of the batched propagation (fused multiply-adds, reciprocals,
+#: signless zeros); its helpers are inlined into it and compiled with the same.
+_FAST = {"contract", "arcp", "nsz"}
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _batch_predict(P, T, n, Fk, Qk, ei, ej, ev):
+    # T = P + E P (E = F - I), then P = T + T E^T + Q, for the n active columns of P
+    n_terms = _offdiag_terms(Fk, ei, ej, ev)
+    for e in range(25):
+        for a in range(n):
+            T[e, a] = P[e, a]
+    for t in range(n_terms):
+        i, j, v = ei[t], ej[t], ev[t]
+        for c in range(5):
+            dst, src = 5 * i + c, 5 * j + c
+            for a in range(n):
+                T[dst, a] += v * P[src, a]
+    for r in range(5):
+        for c in range(5):
+            q = Qk[r, c]
+            e = 5 * r + c
+            for a in range(n):
+                P[e, a] = T[e, a] + q
+    for t in range(n_terms):
+        i, j, v = ei[t], ej[t], ev[t]
+        for r in range(5):
+            dst, src = 5 * r + i, 5 * r + j
+            for a in range(n):
+                P[dst, a] += v * T[src, a]
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _batch_update(P, Ph, inv, n, meas_h, meas_var, lo, hi, nz):
+    # sequential scalar updates of rows lo..hi-1 (exact for diagonal measurement noise),
+    # only the nonzero entries of each row applied
+    for m in range(lo, hi):
+        h = meas_h[m]
+        n_nz = 0
+        for l in range(5):
+            if h[l] != 0.0:
+                nz[n_nz] = l
+                n_nz += 1
+        for i in range(5):
+            for a in range(n):
+                Ph[i, a] = 0.0
+            for t in range(n_nz):
+                l = nz[t]
+                hl = h[l]
+                for a in range(n):
+                    Ph[i, a] += P[5 * i + l, a] * hl
+        r_var = meas_var[m]
+        for a in range(n):
+            inv[a] = r_var
+        for t in range(n_nz):
+            l = nz[t]
+            hl = h[l]
+            for a in range(n):
+                inv[a] += hl * Ph[l, a]
+        for a in range(n):
+            inv[a] = 1.0 / inv[a]
+        for i in range(5):
+            for j in range(i, 5):
+                e1, e2 = 5 * i + j, 5 * j + i
+                for a in range(n):
+                    v = P[e1, a] - Ph[i, a] * Ph[j, a] * inv[a]
+                    P[e1, a] = v
+                    P[e2, a] = v
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _retire(P, n, slot_of, stops, clean, k, xi2_k, near2_k):
+    # retire the starts that exceed the bound (the last active column fills the gap);
+    # returns the number of active columns left
+    a = 0
+    while a < n:
+        half = 0.5 * (P[0, a] - P[6, a])
+        lam = 0.5 * (P[0, a] + P[6, a]) + np.sqrt(half * half + P[1, a] * P[1, a])
+        if lam > near2_k:
+            clean[slot_of[a]] = False
+        if lam > xi2_k:
+            stops[slot_of[a]] = k
+            n -= 1
+            if a != n:
+                for e in range(25):
+                    P[e, a] = P[e, n]
+                slot_of[a] = slot_of[n]
+        else:
+            a += 1
+    return n
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _suspend_bounded(P, n, slot_of, saved, dominator, suspended_at, k, n_starts, tol, D):
+    # set aside every active start that the newest or the oldest of the real starts
+    # (envelopes are neither) bounds (_bounded_by); returns the number of active columns
+    newest = -1
+    oldest = -1
+    for a in range(n):
+        if slot_of[a] < n_starts:
+            if newest < 0 or slot_of[a] > slot_of[newest]:
+                newest = a
+            if oldest < 0 or slot_of[a] < slot_of[oldest]:
+                oldest = a
+    s_new, s_old = -1, -1
+    if newest >= 0:
+        s_new, s_old = slot_of[newest], slot_of[oldest]
+    a = 0
+    while a < n and newest >= 0:
+        i = slot_of[a]
+        by = -1
+        if i != s_new and i != s_old:
+            if _bounded_by(P, a, newest, tol, D):
+                by = s_new
+            elif _bounded_by(P, a, oldest, tol, D):
+                by = s_old
+        if by >= 0:
+            for e in range(25):
+                saved[i, e] = P[e, a]
+            dominator[i] = by
+            suspended_at[i] = k
+            n -= 1
+            if a != n:
+                for e in range(25):
+                    P[e, a] = P[e, n]
+                slot_of[a] = slot_of[n]
+                if newest == n:
+                    newest = a
+                if oldest == n:
+                    oldest = a
+        else:
+            a += 1
+    return n
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _add_starts(P, n, slot_of, start_step, start_P, next_start, k):
+    # the starts after step k join the batch; returns (active columns, next start)
+    while next_start < start_step.shape[0] and start_step[next_start] == k:
+        for r in range(5):
+            for c in range(5):
+                P[5 * r + c, n] = start_P[next_start, r, c]
+        slot_of[n] = next_start
+        next_start += 1
+        n += 1
+    return n, next_start
+
+
+@njit(cache=True, fastmath=_FAST)
 def _propagate(F, Q, meas_ptr, meas_h, meas_var, start_step, start_P, xi2, suspend, tol,
                near2):
     """Propagate starts ``start_P[i]`` (after step ``start_step[i]``, sorted) to their first
@@ -253,129 +401,19 @@ def _propagate(F, Q, meas_ptr, meas_h, meas_var, start_step, start_P, xi2, suspe
     nz = np.empty(5, np.int64)
     for k in range(K):
         if n > 0:
-            n_terms = _offdiag_terms(F[k], ei, ej, ev)
-            # T = P + E P (E = F - I), then P = T + T E^T + Q
-            for e in range(25):
-                for a in range(n):
-                    T[e, a] = P[e, a]
-            for t in range(n_terms):
-                i, j, v = ei[t], ej[t], ev[t]
-                for c in range(5):
-                    dst, src = 5 * i + c, 5 * j + c
-                    for a in range(n):
-                        T[dst, a] += v * P[src, a]
-            for r in range(5):
-                for c in range(5):
-                    q = Q[k, r, c]
-                    e = 5 * r + c
-                    for a in range(n):
-                        P[e, a] = T[e, a] + q
-            for t in range(n_terms):
-                i, j, v = ei[t], ej[t], ev[t]
-                for r in range(5):
-                    dst, src = 5 * r + i, 5 * r + j
-                    for a in range(n):
-                        P[dst, a] += v * T[src, a]
-            # sequential scalar updates (exact for diagonal measurement noise)
-            for m in range(meas_ptr[k], meas_ptr[k + 1]):
-                h = meas_h[m]
-                n_nz = 0
-                for l in range(5):
-                    if h[l] != 0.0:
-                        nz[n_nz] = l
-                        n_nz += 1
-                for i in range(5):
-                    for a in range(n):
-                        Ph[i, a] = 0.0
-                    for t in range(n_nz):
-                        l = nz[t]
-                        hl = h[l]
-                        for a in range(n):
-                            Ph[i, a] += P[5 * i + l, a] * hl
-                r_var = meas_var[m]
-                for a in range(n):
-                    inv[a] = r_var
-                for t in range(n_nz):
-                    l = nz[t]
-                    hl = h[l]
-                    for a in range(n):
-                        inv[a] += hl * Ph[l, a]
-                for a in range(n):
-                    inv[a] = 1.0 / inv[a]
-                for i in range(5):
-                    for j in range(i, 5):
-                        e1, e2 = 5 * i + j, 5 * j + i
-                        for a in range(n):
-                            v = P[e1, a] - Ph[i, a] * Ph[j, a] * inv[a]
-                            P[e1, a] = v
-                            P[e2, a] = v
-            # retire the starts that exceed the bound (the last active column fills the gap)
-            a = 0
-            while a < n:
-                half = 0.5 * (P[0, a] - P[6, a])
-                lam = 0.5 * (P[0, a] + P[6, a]) + np.sqrt(half * half + P[1, a] * P[1, a])
-                if lam > near2[k]:
-                    clean[slot_of[a]] = False
-                if lam > xi2[k]:
-                    stops[slot_of[a]] = k
-                    n -= 1
-                    if a != n:
-                        for e in range(25):
-                            P[e, a] = P[e, n]
-                        slot_of[a] = slot_of[n]
-                else:
-                    a += 1
+            _batch_predict(P, T, n, F[k], Q[k], ei, ej, ev)
+            _batch_update(P, Ph, inv, n, meas_h, meas_var, meas_ptr[k], meas_ptr[k + 1], nz)
+            n = _retire(P, n, slot_of, stops, clean, k, xi2[k], near2[k])
             if suspend >= 1 and n > 2 and k % _CHECK_EVERY == 0:
-                # the newest and the oldest of the real starts (envelopes are neither)
-                newest = -1
-                oldest = -1
-                for a in range(n):
-                    if slot_of[a] < n_starts:
-                        if newest < 0 or slot_of[a] > slot_of[newest]:
-                            newest = a
-                        if oldest < 0 or slot_of[a] < slot_of[oldest]:
-                            oldest = a
-                s_new, s_old = -1, -1
-                if newest >= 0:
-                    s_new, s_old = slot_of[newest], slot_of[oldest]
-                a = 0
-                while a < n and newest >= 0:
-                    i = slot_of[a]
-                    by = -1
-                    if i != s_new and i != s_old:
-                        if _bounded_by(P, a, newest, tol, D):
-                            by = s_new
-                        elif _bounded_by(P, a, oldest, tol, D):
-                            by = s_old
-                    if by >= 0:
-                        for e in range(25):
-                            saved[i, e] = P[e, a]
-                        dominator[i] = by
-                        suspended_at[i] = k
-                        n -= 1
-                        if a != n:
-                            for e in range(25):
-                                P[e, a] = P[e, n]
-                            slot_of[a] = slot_of[n]
-                            if newest == n:
-                                newest = a
-                            if oldest == n:
-                                oldest = a
-                    else:
-                        a += 1
+                n = _suspend_bounded(P, n, slot_of, saved, dominator, suspended_at, k,
+                                     n_starts, tol, D)
             if suspend >= 2 and n > _ENVELOPE_MIN and k % _CHECK_EVERY == 0 \
                     and n_env < n_env_cap:
                 n = _envelope(P, n, slot_of, saved, dominator, suspended_at, k, xi2[k],
                               n_starts + n_env, tol, D)
                 if slot_of[n - 1] == n_starts + n_env:
                     n_env += 1
-        while next_start < n_starts and start_step[next_start] == k:
-            for r in range(5):
-                for c in range(5):
-                    P[5 * r + c, n] = start_P[next_start, r, c]
-            slot_of[n] = next_start
-            next_start += 1
-            n += 1
+        n, next_start = _add_starts(P, n, slot_of, start_step, start_P, next_start, k)
     return stops, dominator, suspended_at, saved, clean
 
 

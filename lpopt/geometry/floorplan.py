@@ -493,6 +493,74 @@ def corridor(width_m: float = 4.0, length_m: float = 70.0, *, name: str | None =
                      name=name or f"corridor-{w:g}x{L:g}", meta={"kind": "corridor"})
 
 
+def _geojson_features(feats: list, where: str) -> tuple[list, list, list, list]:
+    """The features of a GeoJSON plan by kind: free polygons, rooms ``(name, polygon,
+    label)``, keep-outs and walls or openings ``(kind, pieces, label)``, each checked."""
+    free_parts, rooms, keepouts, lines = [], [], [], []
+    for i, feat in enumerate(feats):
+        if not isinstance(feat, dict):
+            raise InputError(f"{where} feature {i}: must be a GeoJSON Feature object, got "
+                             f"{type(feat).__name__} {str(feat)[:40]!r}")
+        props = feat.get("properties") or {}
+        if not isinstance(props, dict):
+            raise InputError(f"{where} feature {i}: properties must be an object, got "
+                             f"{type(props).__name__}")
+        kind = props.get("kind")
+        label = f"{where} feature {i}" + (f" ({props['name']!r})" if "name" in props else "")
+        if kind not in _GEOJSON_KINDS:
+            raise InputError(f"{label}: properties.kind must be one of "
+                             f"{', '.join(repr(k) for k in _GEOJSON_KINDS)}, got {kind!r}")
+        try:
+            geom = shape(feat["geometry"])
+        except Exception as exc:  # shapely raises several types on malformed geometry
+            msg = " ".join(str(exc).split())
+            raise InputError(f"{label}: malformed geometry: {msg}") from None
+        if kind in ("wall", "opening"):
+            lines.append((kind, _line_pieces(geom, f"{label}: {kind}"), label))
+            continue
+        _check_polygon(geom, label)
+        if kind == "free":
+            free_parts.append(geom)
+        elif kind == "keepout":
+            keepouts.append(geom)
+        else:
+            name = props.get("name")
+            if not isinstance(name, str) or not name:
+                raise InputError(f"{label}: a room needs a non-empty string properties.name, "
+                                 f"got {name!r}")
+            rooms.append((name, geom, label))
+    return free_parts, rooms, keepouts, lines
+
+
+def _geojson_walls(free, free_parts: list, lines: list, wall_mode: str,
+                   min_wall_length_m: float, where: str) -> np.ndarray:
+    """The walls of a GeoJSON plan: the ``wall`` features (``walls = "listed"``), or the
+    boundary of the free space, the shared edges of its features and the ``wall`` features
+    not on them (``"derived"``); openings cut from the shared edges and wall features."""
+    openings = [(pieces, label) for kind, pieces, label in lines if kind == "opening"]
+    used = np.zeros(len(openings), dtype=bool)
+    listed = [pc for kind, pieces, _ in lines if kind == "wall" for pc in pieces]
+    listed = _cut_openings(np.asarray(listed, dtype=float).reshape(-1, 2, 2), openings, used)
+    if wall_mode == "listed":
+        walls = listed
+    else:
+        walls = boundary_segments(free, min_length_m=min_wall_length_m)
+        shared = _cut_openings(_shared_edges(free_parts, free), openings, used)
+        shared = shared[np.linalg.norm(shared[:, 1] - shared[:, 0], axis=1)
+                        >= max(min_wall_length_m, 1e-12)]
+        known = np.concatenate([walls.reshape(-1, 2, 2), shared])
+        listed = listed[~_covered(listed, known)]
+        walls = np.concatenate([walls.reshape(-1, 2, 2), shared, listed])
+        if len(shared) or len(listed):
+            log.info("%s: %d boundary walls, %d shared-edge walls, %d wall features", where,
+                     len(walls) - len(shared) - len(listed), len(shared), len(listed))
+    for (_, label), ok in zip(openings, used):
+        if not ok:
+            log.warning("%s: the opening lies on no shared edge or wall feature (within %g m); "
+                        "it cuts nothing", label, OPENING_TOLERANCE_M)
+    return walls
+
+
 def _read_json(path: Path):
     try:
         text = path.read_text(encoding="utf-8")
@@ -546,39 +614,7 @@ def load_geojson(path: str | Path, *, min_wall_length_m: float = 0.0) -> FloorPl
     if wall_mode not in ("derived", "listed"):
         raise InputError(f"{where}: top-level 'walls' must be 'derived' or 'listed', "
                          f"got {wall_mode!r}")
-    free_parts, rooms, keepouts, lines = [], [], [], []
-    for i, feat in enumerate(feats):
-        if not isinstance(feat, dict):
-            raise InputError(f"{where} feature {i}: must be a GeoJSON Feature object, got "
-                             f"{type(feat).__name__} {str(feat)[:40]!r}")
-        props = feat.get("properties") or {}
-        if not isinstance(props, dict):
-            raise InputError(f"{where} feature {i}: properties must be an object, got "
-                             f"{type(props).__name__}")
-        kind = props.get("kind")
-        label = f"{where} feature {i}" + (f" ({props['name']!r})" if "name" in props else "")
-        if kind not in _GEOJSON_KINDS:
-            raise InputError(f"{label}: properties.kind must be one of "
-                             f"{', '.join(repr(k) for k in _GEOJSON_KINDS)}, got {kind!r}")
-        try:
-            geom = shape(feat["geometry"])
-        except Exception as exc:  # shapely raises several types on malformed geometry
-            msg = " ".join(str(exc).split())
-            raise InputError(f"{label}: malformed geometry: {msg}") from None
-        if kind in ("wall", "opening"):
-            lines.append((kind, _line_pieces(geom, f"{label}: {kind}"), label))
-            continue
-        _check_polygon(geom, label)
-        if kind == "free":
-            free_parts.append(geom)
-        elif kind == "keepout":
-            keepouts.append(geom)
-        else:
-            name = props.get("name")
-            if not isinstance(name, str) or not name:
-                raise InputError(f"{label}: a room needs a non-empty string properties.name, "
-                                 f"got {name!r}")
-            rooms.append((name, geom, label))
+    free_parts, rooms, keepouts, lines = _geojson_features(feats, where)
     if not free_parts:
         raise InputError(f"{where} must contain at least one feature with kind 'free'")
     free = shapely.union_all(free_parts)
@@ -593,27 +629,7 @@ def load_geojson(path: str | Path, *, min_wall_length_m: float = 0.0) -> FloorPl
                              f"{clipped.area:g} m^2")
         clipped = _polygonal(clipped)
         room_objs.append(Room(name, clipped))
-    openings = [(pieces, label) for kind, pieces, label in lines if kind == "opening"]
-    used = np.zeros(len(openings), dtype=bool)
-    listed = [pc for kind, pieces, _ in lines if kind == "wall" for pc in pieces]
-    listed = _cut_openings(np.asarray(listed, dtype=float).reshape(-1, 2, 2), openings, used)
-    if wall_mode == "listed":
-        walls = listed
-    else:
-        walls = boundary_segments(free, min_length_m=min_wall_length_m)
-        shared = _cut_openings(_shared_edges(free_parts, free), openings, used)
-        shared = shared[np.linalg.norm(shared[:, 1] - shared[:, 0], axis=1)
-                        >= max(min_wall_length_m, 1e-12)]
-        known = np.concatenate([walls.reshape(-1, 2, 2), shared])
-        listed = listed[~_covered(listed, known)]
-        walls = np.concatenate([walls.reshape(-1, 2, 2), shared, listed])
-        if len(shared) or len(listed):
-            log.info("%s: %d boundary walls, %d shared-edge walls, %d wall features", where,
-                     len(walls) - len(shared) - len(listed), len(shared), len(listed))
-    for (_, label), ok in zip(openings, used):
-        if not ok:
-            log.warning("%s: the opening lies on no shared edge or wall feature (within %g m); "
-                        "it cuts nothing", label, OPENING_TOLERANCE_M)
+    walls = _geojson_walls(free, free_parts, lines, wall_mode, min_wall_length_m, where)
     return FloorPlan(free=free, walls=walls, rooms=tuple(room_objs),
                      name=str(data.get("name") or path.stem), keepouts=tuple(keepouts),
                      meta={"kind": "geojson", "path": str(path)})

@@ -254,7 +254,44 @@ def load_rmf_building(path: str | Path, level: str = "", *,
                 or val < 0 or (lo_open and val == 0):
             raise InputError(f"{_where(path)}: {key} must be a finite number "
                              f"{'> 0' if lo_open else '>= 0'}, got {val!r}")
-    data = _read(path)
+    level, raw = _level(path, _read(path), level)
+    where = raw.where
+    scale = raw.scale()
+    xy = raw.px * np.array([scale, -scale])
+    floors = _floors(raw, xy)
+    floor_union = shapely.union_all(floors)
+    wall_segs = np.array([[xy[a], xy[b]] for a, b, _ in raw.walls]).reshape(-1, 2, 2)
+    wall_segs = wall_segs[np.linalg.norm(wall_segs[:, 1] - wall_segs[:, 0], axis=1) > 1e-9]
+    door_segs = np.array([[xy[a], xy[b]] for a, b, _ in raw.doors]).reshape(-1, 2, 2)
+    door_segs = door_segs[np.linalg.norm(door_segs[:, 1] - door_segs[:, 0], axis=1) > 1e-9]
+    used = np.zeros(len(door_segs), dtype=bool)
+    walls = _cut_openings(wall_segs, [(d[None], f"door {k}") for k, d in enumerate(door_segs)],
+                          used)
+    free, parts, dropped = _free_space(floor_union, walls, wall_thickness_m, where)
+    waypoints = [(n, i) for i, n in enumerate(raw.names) if n]
+    rooms, room_wps = _rooms(level, floors, floor_union, wall_segs, door_segs, free, xy,
+                             waypoints, door_width_m, min_room_area_m2)
+    lanes = _lane_graph(raw, xy, where)
+    building = path.name.split(".")[0]
+    meta = {"kind": "rmf_building", "path": str(path), "level": level,
+            "scale_m_per_px": scale, "wall_thickness_m": float(wall_thickness_m),
+            "n_doors": len(raw.doors),
+            "door_names": [str(_param(p, "name", "")) for _, _, p in raw.doors],
+            "n_floors": len(floors), "n_lanes": len(raw.lanes),
+            "n_waypoints": len(lanes.waypoints), "lanes": lanes,
+            "n_free_components": len(parts), "dropped_components": dropped,
+            "room_waypoints": room_wps}
+    plan = FloorPlan(free=free, walls=walls, rooms=tuple(rooms),
+                     name=name or f"{building}-{level}", meta=meta)
+    log.info("%s: %.1f m^2 free, %d walls, %d doors, %d floors, %d rooms, %d lanes, %d "
+             "waypoints", where, plan.free_area_m2, len(walls), len(raw.doors), len(floors),
+             len(rooms), len(raw.lanes), len(lanes.waypoints))
+    return plan
+
+
+def _level(path: Path, data: dict, level: str) -> tuple[str, "_Level"]:
+    """(name, raw arrays) of the level named ``level`` of a building file (the only one when
+    ``level`` is empty)."""
     levels = data["levels"]
     names = [str(k) for k in levels]
     if not level:
@@ -265,31 +302,29 @@ def load_rmf_building(path: str | Path, level: str = "", *,
     if level not in names:
         raise InputError(f"{_where(path)} has no level {level!r}; its levels: "
                          f"{', '.join(names)}")
-    raw = _Level(path, level, levels[[k for k in levels if str(k) == level][0]])
-    where = raw.where
-    scale = raw.scale()
-    xy = raw.px * np.array([scale, -scale])
+    return level, _Level(path, level, levels[[k for k in levels if str(k) == level][0]])
 
+
+def _floors(raw: "_Level", xy: np.ndarray) -> list:
+    """The floor polygons of a level [m], each checked to be a valid polygon with area."""
     floors = []
     for i, idx in enumerate(raw.floors):
         poly = Polygon(xy[idx])
         if not poly.is_valid:
-            raise InputError(f"{where} floor {i}: not a valid polygon ({_explain(poly)}); a "
+            raise InputError(f"{raw.where} floor {i}: not a valid polygon ({_explain(poly)}); a "
                              f"floor must be a simple polygon (no self-intersection, at least "
                              f"3 distinct vertices)")
         if not poly.area > 0:
-            raise InputError(f"{where} floor {i}: zero area")
+            raise InputError(f"{raw.where} floor {i}: zero area")
         floors.append(poly)
-    floor_union = shapely.union_all(floors)
+    return floors
 
-    wall_segs = np.array([[xy[a], xy[b]] for a, b, _ in raw.walls]).reshape(-1, 2, 2)
-    wall_segs = wall_segs[np.linalg.norm(wall_segs[:, 1] - wall_segs[:, 0], axis=1) > 1e-9]
-    door_segs = np.array([[xy[a], xy[b]] for a, b, _ in raw.doors]).reshape(-1, 2, 2)
-    door_segs = door_segs[np.linalg.norm(door_segs[:, 1] - door_segs[:, 0], axis=1) > 1e-9]
-    used = np.zeros(len(door_segs), dtype=bool)
-    walls = _cut_openings(wall_segs, [(d[None], f"door {k}") for k, d in enumerate(door_segs)],
-                          used)
 
+def _free_space(floor_union, walls: np.ndarray, wall_thickness_m: float, where: str):
+    """(free space, its pieces largest first, the dropped pieces) of the floors minus the
+    walls grown by half their thickness: the largest piece is the free space; the others
+    (closed rooms, pillars) are dropped and logged (a warning from 10 m^2 or 1 % of the
+    free area on)."""
     if len(walls):
         footprint = shapely.union_all(shapely.buffer(shapely.linestrings(walls),
                                                      wall_thickness_m / 2, cap_style="square",
@@ -310,32 +345,13 @@ def load_rmf_building(path: str | Path, level: str = "", *,
     if dropped:
         area = float(sum(g.area for g in parts[1:]))
         total = area + float(free.area)
-        # a warning from 10 m^2 or 1 % of the free area on (a closet), else information
         log.log(dropped_log_level(area, total),
-            "%s: %d free pieces cut off by walls are dropped (%.1f m^2, %.1f%% of the free "
-            "area; closed rooms, pillars): %s", where, len(dropped), area, 100 * area / total,
-            ", ".join(f"{d['area_m2']:g} m^2 at ({d['x_m']:g}, {d['y_m']:g})"
-                      for d in dropped[:8]) + (" ..." if len(dropped) > 8 else ""))
-
-    waypoints = [(n, i) for i, n in enumerate(raw.names) if n]
-    rooms, room_wps = _rooms(level, floors, floor_union, wall_segs, door_segs, free, xy,
-                             waypoints, door_width_m, min_room_area_m2)
-    lanes = _lane_graph(raw, xy, where)
-    building = path.name.split(".")[0]
-    meta = {"kind": "rmf_building", "path": str(path), "level": level,
-            "scale_m_per_px": scale, "wall_thickness_m": float(wall_thickness_m),
-            "n_doors": len(raw.doors),
-            "door_names": [str(_param(p, "name", "")) for _, _, p in raw.doors],
-            "n_floors": len(floors), "n_lanes": len(raw.lanes),
-            "n_waypoints": len(lanes.waypoints), "lanes": lanes,
-            "n_free_components": len(parts), "dropped_components": dropped,
-            "room_waypoints": room_wps}
-    plan = FloorPlan(free=free, walls=walls, rooms=tuple(rooms),
-                     name=name or f"{building}-{level}", meta=meta)
-    log.info("%s: %.1f m^2 free, %d walls, %d doors, %d floors, %d rooms, %d lanes, %d "
-             "waypoints", where, plan.free_area_m2, len(walls), len(raw.doors), len(floors),
-             len(rooms), len(raw.lanes), len(lanes.waypoints))
-    return plan
+                "%s: %d free pieces cut off by walls are dropped (%.1f m^2, %.1f%% of the "
+                "free area; closed rooms, pillars): %s", where, len(dropped), area,
+                100 * area / total,
+                ", ".join(f"{d['area_m2']:g} m^2 at ({d['x_m']:g}, {d['y_m']:g})"
+                          for d in dropped[:8]) + (" ..." if len(dropped) > 8 else ""))
+    return free, parts, dropped
 
 
 def _explain(poly: Polygon) -> str:

@@ -413,13 +413,103 @@ def _clip_halfplane(t0, t1, h0, h1):
     return t0, min(t1, tc)
 
 
+@njit(cache=True, inline="always")
+def _add_wall(walls, w, ax, ay, c, s, near, far, beta, delta, cos_r, sin_r, depth, owner,
+              nloc, wrho, wphin, wpsia, wpsib, wpsin):
+    # Wall w seen from apex (ax, ay) with heading (c, s): when a part of it lies in the
+    # wedge within far, record it as local wall nloc (its line's distance rho and normal
+    # bearing, its in-range bearings relative to the normal, the too-near half-width) and
+    # claim the bins whose centre ray meets it nearest (z-buffer); returns 1, else 0.
+    sb, cb = math.sin(beta), math.cos(beta)
+    n_rays = depth.shape[0]
+    # endpoints in the sensor frame (u forward, v left)
+    dxa, dya = walls[w, 0, 0] - ax, walls[w, 0, 1] - ay
+    dxb, dyb = walls[w, 1, 0] - ax, walls[w, 1, 1] - ay
+    ua, va = c * dxa + s * dya, -s * dxa + c * dya
+    ub, vb = c * dxb + s * dyb, -s * dxb + c * dyb
+    if _seg_point_dist2(0.0, 0.0, ua, va, ub, vb) > far * far:
+        return 0
+    # clip to the wedge |bearing| <= beta
+    t0, t1 = 0.0, 1.0
+    t0, t1 = _clip_halfplane(t0, t1, sb * ua - cb * va, sb * ub - cb * vb)
+    if t0 > t1:
+        return 0
+    t0, t1 = _clip_halfplane(t0, t1, sb * ua + cb * va, sb * ub + cb * vb)
+    if t0 > t1:
+        return 0
+    du, dv = ub - ua, vb - va
+    L = math.sqrt(du * du + dv * dv)
+    if L <= 0:
+        return 0
+    nu, nv = -dv / L, du / L
+    rho = nu * ua + nv * va
+    if rho < 0:
+        nu, nv, rho = -nu, -nv, -rho
+    if rho < 1e-9:  # seen edge-on from its own line
+        return 0
+    phin = math.atan2(nv, nu)
+    p0 = math.atan2(va + t0 * dv, ua + t0 * du)
+    p1 = math.atan2(va + t1 * dv, ua + t1 * du)
+    pa, pb = min(p0, p1), max(p0, p1)
+    # in-range part along the wall, as bearings relative to the normal
+    psif = math.acos(min(1.0, rho / far)) if rho < far else 0.0
+    psin = math.acos(rho / near) if rho < near else 0.0
+    wrho[nloc] = rho
+    wphin[nloc] = phin
+    wpsia[nloc] = max(pa - phin, -psif)
+    wpsib[nloc] = min(pb - phin, psif)
+    wpsin[nloc] = psin
+    jb0 = max(0, int(math.ceil((pa + beta) / delta - 0.5)))
+    jb1 = min(n_rays - 1, int(math.floor((pb + beta) / delta - 0.5)))
+    for j in range(jb0, jb1 + 1):
+        den = nu * cos_r[j] + nv * sin_r[j]
+        if den <= 0:
+            continue
+        dist = rho / den
+        if dist < depth[j]:
+            depth[j] = dist
+            owner[j] = nloc
+    return 1
+
+
+@njit(cache=True, inline="always")
+def _owned_lengths(owner, beta, delta, wrho, wphin, wpsia, wpsib, wpsin, acc, nloc):
+    # acc[m]: the length of local wall m in the bins it owns, minus its too-near part. A
+    # run of consecutive bins with one owner is one bearing interval of that wall, and
+    # length along a wall is additive in bearing (s = rho tan psi): one pass per run
+    n_rays = owner.shape[0]
+    for m in range(nloc):
+        acc[m] = 0.0
+    j = 0
+    while j < n_rays:
+        m = owner[j]
+        j_end = j
+        while j_end + 1 < n_rays and owner[j_end + 1] == m:
+            j_end += 1
+        if m >= 0:
+            lo = -beta + j * delta - wphin[m]
+            hi = -beta + (j_end + 1) * delta - wphin[m]
+            lo, hi = max(lo, wpsia[m]), min(hi, wpsib[m])
+            if lo < hi:
+                pn = wpsin[m]
+                rho = wrho[m]
+                # length of [lo, hi] minus the too-near bearings (-pn, pn)
+                if hi <= -pn or lo >= pn:
+                    acc[m] += rho * (math.tan(hi) - math.tan(lo))
+                else:
+                    if lo < -pn:
+                        acc[m] += rho * (math.tan(-pn) - math.tan(lo))
+                    if hi > pn:
+                        acc[m] += rho * (math.tan(hi) - math.tan(pn))
+        j = j_end + 1
+
+
 @njit(cache=True)
 def _visible_walls_chunk(poses, k0, k1, walls, wgrid, near, far, beta, mount, n_rays, min_len,
                          counts, out_w, out_l, stamp, gathered, local, scratch):
     n = 0
     cap = out_w.shape[0]
     wrho, wphin, wpsia, wpsib, wpsin, acc = scratch
-    sb, cb = math.sin(beta), math.cos(beta)
     delta = 2 * beta / n_rays
     cos_r = np.empty(n_rays)
     sin_r = np.empty(n_rays)
@@ -428,7 +518,6 @@ def _visible_walls_chunk(poses, k0, k1, walls, wgrid, near, far, beta, mount, n_
         cos_r[j], sin_r[j] = math.cos(phi), math.sin(phi)
     depth = np.empty(n_rays)
     owner = np.empty(n_rays, np.int64)
-    far2 = far * far
     for k in range(k0, k1):
         x, y, th = poses[k, 0], poses[k, 1], poses[k, 2]
         c, s = math.cos(th), math.sin(th)
@@ -441,81 +530,11 @@ def _visible_walls_chunk(poses, k0, k1, walls, wgrid, near, far, beta, mount, n_
         ngot = _gather_items(wgrid, xmin, xmax, ymin, ymax, k, stamp, gathered)
         for g in range(ngot):
             w = gathered[g]
-            # endpoints in the sensor frame (u forward, v left)
-            dxa, dya = walls[w, 0, 0] - ax, walls[w, 0, 1] - ay
-            dxb, dyb = walls[w, 1, 0] - ax, walls[w, 1, 1] - ay
-            ua, va = c * dxa + s * dya, -s * dxa + c * dya
-            ub, vb = c * dxb + s * dyb, -s * dxb + c * dyb
-            if _seg_point_dist2(0.0, 0.0, ua, va, ub, vb) > far2:
-                continue
-            # clip to the wedge |bearing| <= beta
-            t0, t1 = 0.0, 1.0
-            t0, t1 = _clip_halfplane(t0, t1, sb * ua - cb * va, sb * ub - cb * vb)
-            if t0 > t1:
-                continue
-            t0, t1 = _clip_halfplane(t0, t1, sb * ua + cb * va, sb * ub + cb * vb)
-            if t0 > t1:
-                continue
-            du, dv = ub - ua, vb - va
-            L = math.sqrt(du * du + dv * dv)
-            if L <= 0:
-                continue
-            nu, nv = -dv / L, du / L
-            rho = nu * ua + nv * va
-            if rho < 0:
-                nu, nv, rho = -nu, -nv, -rho
-            if rho < 1e-9:  # seen edge-on from its own line
-                continue
-            phin = math.atan2(nv, nu)
-            p0 = math.atan2(va + t0 * dv, ua + t0 * du)
-            p1 = math.atan2(va + t1 * dv, ua + t1 * du)
-            pa, pb = min(p0, p1), max(p0, p1)
-            # in-range part along the wall, as bearings relative to the normal
-            psif = math.acos(min(1.0, rho / far)) if rho < far else 0.0
-            psin = math.acos(rho / near) if rho < near else 0.0
-            wrho[nloc] = rho
-            wphin[nloc] = phin
-            wpsia[nloc] = max(pa - phin, -psif)
-            wpsib[nloc] = min(pb - phin, psif)
-            wpsin[nloc] = psin
-            local[nloc] = w
-            jb0 = max(0, int(math.ceil((pa + beta) / delta - 0.5)))
-            jb1 = min(n_rays - 1, int(math.floor((pb + beta) / delta - 0.5)))
-            for j in range(jb0, jb1 + 1):
-                den = nu * cos_r[j] + nv * sin_r[j]
-                if den <= 0:
-                    continue
-                dist = rho / den
-                if dist < depth[j]:
-                    depth[j] = dist
-                    owner[j] = nloc
-            nloc += 1
-        for m in range(nloc):
-            acc[m] = 0.0
-        # a run of consecutive bins with one owner is one bearing interval of that wall, and
-        # length along a wall is additive in bearing (s = rho tan psi): one pass per run
-        j = 0
-        while j < n_rays:
-            m = owner[j]
-            j_end = j
-            while j_end + 1 < n_rays and owner[j_end + 1] == m:
-                j_end += 1
-            if m >= 0:
-                lo = -beta + j * delta - wphin[m]
-                hi = -beta + (j_end + 1) * delta - wphin[m]
-                lo, hi = max(lo, wpsia[m]), min(hi, wpsib[m])
-                if lo < hi:
-                    pn = wpsin[m]
-                    rho = wrho[m]
-                    # length of [lo, hi] minus the too-near bearings (-pn, pn)
-                    if hi <= -pn or lo >= pn:
-                        acc[m] += rho * (math.tan(hi) - math.tan(lo))
-                    else:
-                        if lo < -pn:
-                            acc[m] += rho * (math.tan(-pn) - math.tan(lo))
-                        if hi > pn:
-                            acc[m] += rho * (math.tan(hi) - math.tan(pn))
-            j = j_end + 1
+            if _add_wall(walls, w, ax, ay, c, s, near, far, beta, delta, cos_r, sin_r, depth,
+                         owner, nloc, wrho, wphin, wpsia, wpsib, wpsin):
+                local[nloc] = w
+                nloc += 1
+        _owned_lengths(owner, beta, delta, wrho, wphin, wpsia, wpsib, wpsin, acc, nloc)
         cnt = 0
         for m in range(nloc):
             if acc[m] >= min_len and acc[m] > 0:
