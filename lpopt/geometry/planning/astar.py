@@ -29,6 +29,18 @@ def _lower_bound(xy, land, v, tx, ty, h_scale, land_t):
 
 
 @njit(cache=True, inline="always")
+def _before(keys, heap, i, j):
+    # whether heap entry i comes before entry j: smaller key, ties to the lower node
+    return keys[i] < keys[j] or (keys[i] == keys[j] and heap[i] < heap[j])
+
+
+@njit(cache=True, inline="always")
+def _swap(keys, heap, i, j):
+    keys[i], keys[j] = keys[j], keys[i]
+    heap[i], heap[j] = heap[j], heap[i]
+
+
+@njit(cache=True, inline="always")
 def _sift_down(keys, heap, size):
     # restore the heap below the root of a binary min-heap on (key, node), ties to the
     # lower node
@@ -38,14 +50,12 @@ def _sift_down(keys, heap, size):
         if c >= size:
             break
         r = c + 1
-        if r < size and (keys[r] < keys[c] or (keys[r] == keys[c] and heap[r] < heap[c])):
+        if r < size and _before(keys, heap, r, c):
             c = r
-        if keys[c] < keys[i] or (keys[c] == keys[i] and heap[c] < heap[i]):
-            keys[i], keys[c] = keys[c], keys[i]
-            heap[i], heap[c] = heap[c], heap[i]
-            i = c
-        else:
+        if not _before(keys, heap, c, i):
             break
+        _swap(keys, heap, i, c)
+        i = c
 
 
 @njit(cache=True, inline="always")
@@ -53,12 +63,10 @@ def _sift_up(keys, heap, i):
     # restore the heap above entry i (the one just appended)
     while i > 0:
         q = (i - 1) // 2
-        if keys[i] < keys[q] or (keys[i] == keys[q] and heap[i] < heap[q]):
-            keys[i], keys[q] = keys[q], keys[i]
-            heap[i], heap[q] = heap[q], heap[i]
-            i = q
-        else:
+        if not _before(keys, heap, i, q):
             break
+        _swap(keys, heap, i, q)
+        i = q
 
 
 @njit(cache=True, inline="always")
