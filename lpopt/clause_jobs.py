@@ -3,10 +3,10 @@
 :func:`lpopt.coverage.build_coverage` cuts the trajectories into chunks of about
 :data:`CHUNK_STEPS` steps (:func:`chunk_bounds`, whole walker chains); a worker runs
 :meth:`ClauseJob.run_chunk` on each (in this process, lpopt's spawned process pool
-(:func:`run_on_pool`) or on a Dask cluster (:func:`run_on_dask`), :mod:`lpopt.cluster`) and merges
-the chunk's identical clauses where they are made (:class:`ChunkClauses`), so that the raw
-clauses never leave the worker. :func:`clause_memory` estimates the working set, which does
-not grow with the number of trajectories.
+(:func:`run_on_pool`) or on a Dask cluster (:func:`run_on_dask`), :mod:`lpopt.cluster`)
+and merges the chunk's identical clauses where they are made (:class:`ChunkClauses`), so
+that the raw clauses never leave the worker. :func:`clause_memory` estimates the working
+set, which does not grow with the number of trajectories.
 """
 
 from __future__ import annotations

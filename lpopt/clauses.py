@@ -71,7 +71,7 @@ class SensorSetup:
     start : str
         ``[trajectories] start``: ``"known"`` (P_reset at step 0), ``"marker"``, ``"given"``
         or ``"chained"`` (docs/model.md, "Where a path starts"). A chain's first trip starts
-        as ``"known"``; the chaining itself is :class:`ClauseJob`'s.
+        as ``"known"``; the chaining itself is :class:`lpopt.clause_jobs.ClauseJob`'s.
     start_cov : (5, 5) float64, optional
         ``start = "given"``: P_0 (:func:`lpopt.sensors.ekf.given_start_covariance`).
     """

@@ -274,7 +274,8 @@ class PlacementConfig(_Section):
 #: Largest seed [-]: TOML's largest integer (2^63 - 1).
 _SEED_HI = 2**63 - 1
 #: Largest number of trajectories (and of walkers): a million paths, 1000 times the seed's
-#: building sample; the memory estimate (:func:`environment_memory`) also applies below it.
+#: building sample; the memory estimate (:func:`lpopt.scenario.environment_memory`) also
+#: applies below it.
 _COUNT_HI = 10**6
 
 

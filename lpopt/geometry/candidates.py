@@ -258,9 +258,9 @@ def read_points_csv(path, plan: FloorPlan, *, what: str = "candidate CSV",
         dup = np.flatnonzero(first[inv.ravel()] != np.arange(len(xy)))
         if dup.size:
             r = int(dup[0])
-            raise InputError(f"{where} lines {lines[int(first[inv.ravel()[r]])]} and {lines[r]} are "
-                             f"the same position ({xy[r, 0]:.3f}, {xy[r, 1]:.3f}) m; list each "
-                             f"once")
+            raise InputError(f"{where} lines {lines[int(first[inv.ravel()[r]])]} and "
+                             f"{lines[r]} are the same position ({xy[r, 0]:.3f}, "
+                             f"{xy[r, 1]:.3f}) m; list each once")
     return xy
 
 

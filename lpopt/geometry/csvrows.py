@@ -6,8 +6,9 @@ or installed-marker CSVs (:func:`lpopt.geometry.candidates.read_points_csv`) rea
 rows through :class:`CsvRows`, so they agree on what a file must be: UTF-8 text (a leading
 byte-order mark is dropped), a header row holding the required columns (in any order,
 surrounding spaces ignored, other columns allowed), blank rows skipped wherever they are,
-every other row with at least as many fields as the header. Every fault is one :class:`~lpopt.errors.InputError`
-naming the file (``where``) and the line.
+every other row with at least as many fields as the header; candidate CSVs also allow
+``#`` comments. Every fault is one :class:`~lpopt.errors.InputError` naming the file
+(``where``) and the line.
 """
 
 from __future__ import annotations

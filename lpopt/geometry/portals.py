@@ -1,4 +1,4 @@
-"""The portal planner, under its former name; it lives in :mod:`lpopt.geometry.planning.portals`."""
+"""The portal planner under its former name (:mod:`lpopt.geometry.planning.portals`)."""
 
 from .planning.portals import PortalPlanner
 

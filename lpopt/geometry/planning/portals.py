@@ -2,10 +2,10 @@
 
 A building's planning graph (:class:`lpopt.geometry.planning.grid.PlanningGrid`) has
 hundreds of thousands of nodes, but its rooms meet at a few doors. This planner splits the
-graph into *regions* (connected parts of one room; cells in no room, such as door gaps, form regions of
-their own) and keeps, of the edges between two regions, *portals*: one edge per stretch of
-about ``spacing_m`` of their common boundary (the middle edge of the stretch). A path may
-cross from one region to another only through a portal. Then:
+graph into *regions* (connected parts of one room; cells in no room, such as door gaps, form
+regions of their own) and keeps, of the edges between two regions, *portals*: one edge per
+stretch of about ``spacing_m`` of their common boundary (the middle edge of the stretch). A
+path may cross from one region to another only through a portal. Then:
 
 * one Dijkstra per portal end, inside its own region only (a region is small: a room, a
   corridor), gives the distance and the path from that portal to every node of the region;
