@@ -25,9 +25,10 @@ from .paths import (
     kinematic_residual,
     unicycle_displacement,
 )
-from .planning import _N_LANDMARKS, _PORTAL_MAX_STORED, _TREE_MAX_NODES
-from .planning.grid import PlanningGrid as _PlanningGrid
-from .planning.grid import planning_grid as _planning_grid
+# the planning internals tests and experiments/bench_planning.py read
+from .planning import _N_LANDMARKS, _PORTAL_MAX_STORED, _TREE_MAX_NODES  # noqa: F401
+from .planning.grid import PlanningGrid as _PlanningGrid  # noqa: F401
+from .planning.grid import planning_grid as _planning_grid  # noqa: F401
 from .walks import (
     CSV_COLUMNS,
     SAMPLING_MODES,
@@ -48,6 +49,3 @@ __all__ = ["Trajectory", "unicycle_displacement", "kinematic_residual", "straigh
            "room_reachability", "check_in_free_space", "LaneGraph", "lane_trajectories",
            "save_trajectories_csv", "load_trajectories_csv", "CSV_COLUMNS",
            "waypoint_trajectories", "WAYPOINT_COLUMNS", "FREE_SPACE_TOL_M"]
-
-# read by tests and experiments/bench_planning.py (the planning internals they exercise)
-_PRIVATE = (_N_LANDMARKS, _PORTAL_MAX_STORED, _TREE_MAX_NODES, _PlanningGrid, _planning_grid)
