@@ -282,12 +282,14 @@ def value_range(metadata: Mapping[str, Any]) -> str:
     '(0, 50]'
     >>> value_range({"lo": 1, "hi": None})
     '[1, inf)'
+    >>> value_range({"lo": 0.0, "lo_open": True, "hi": 1.0, "hi_open": True})
+    '(0, 1)'
     """
     lo, hi = metadata.get("lo"), metadata.get("hi")
     if lo is None and hi is None:
         return ""
     left = "(" if lo is None or metadata.get("lo_open") else "["
-    right = ")" if hi is None else "]"
+    right = ")" if hi is None or metadata.get("hi_open") else "]"
     return (f"{left}{'-inf' if lo is None else f'{lo:g}'}, "
             f"{'inf' if hi is None else f'{hi:g}'}{right}")
 

@@ -31,7 +31,7 @@ from .provenance import meta_dict, meta_path
 from .reduce import FixedColumns, Reduction, fix_columns, reduce_problem
 from .scenario import Environment, Scenario, build_environment
 from .sensors.visibility import visibility_along
-from .solvers import METHODS, Placement, solve
+from .solvers import METHODS, Limits, Placement, configure, method_of, solve
 
 __all__ = ["PlaceOutcome", "PreparedCover", "prepare_cover", "CoverFactorSearch",
            "coverage_for", "place_on_coverage", "placement_summary", "landmarks_met_along",
@@ -227,8 +227,8 @@ def prepare_cover(cov: CoverageResult, cover_n: int, *, strict: bool = False,
     return PreparedCover(reduce_problem(prob_n), cover_n, int(n_capped), prob_n, fx)
 
 
-def place_on_coverage(cov: CoverageResult, *, cover_n: int | None = None, method: str = "highs",
-                      time_limit=None,
+def place_on_coverage(cov: CoverageResult, *, cover_n: int | None = None,
+                      method: str | Limits = "highs", time_limit=None,
                       seed=0, strict: bool = False, options=None,
                       prepared: PreparedCover | None = None, use_cache: bool = False,
                       cache_dir=None, fixed=None, initial=None) -> PlaceOutcome:
@@ -242,7 +242,8 @@ def place_on_coverage(cov: CoverageResult, *, cover_n: int | None = None, method
         clause with fewer candidates makes the problem INFEASIBLE). Default 1, or the cover
         factor of ``prepared``; giving both with different values is an error.
     method, time_limit, seed, options
-        Passed to :func:`lpopt.solvers.solve`.
+        Passed to :func:`lpopt.solvers.solve`: a method name and its options, or its
+        configured parameters (:func:`lpopt.solvers.configure`).
     prepared : PreparedCover, optional
         The output of :func:`prepare_cover` for this ``cover_n`` (saves redoing it when
         several methods solve the same cell).
@@ -253,10 +254,12 @@ def place_on_coverage(cov: CoverageResult, *, cover_n: int | None = None, method
         Candidate indices of markers already installed: counted as placed (cost 0) and
         included in the placement; only the missing markers are chosen.
     initial : array_like of int, optional
-        Candidate indices of a previous placement to start from (``method = "highs"``: its
-        ``warm_columns`` option, the candidates that are columns of the reduced problem,
-        completed greedily); other methods ignore it.
+        Candidate indices of a previous placement to start from (the methods with a
+        ``warm_columns`` option, ``highs`` and ``certified``: the candidates that are columns
+        of the reduced problem, completed greedily); other methods ignore it.
     """
+    params = configure(method, time_limit=time_limit, seed=seed, options=options)
+    method = method_of(method, params)
     if prepared is None:
         prepared = prepare_cover(cov, 1 if cover_n is None else cover_n, strict=strict,
                                  fixed=fixed)
@@ -265,17 +268,21 @@ def place_on_coverage(cov: CoverageResult, *, cover_n: int | None = None, method
                          f"{prepared.cover_n}")
     red = prepared.reduction
     target = prepared.problem_for(method)
-    if initial is not None and method == "highs":
+    if initial is not None and "warm_columns" in params.option_help():
         colcand = prepared.column_candidates(method)
         wanted = np.isin(colcand, np.asarray(initial, dtype=np.int64))
-        options = {**(options or {}), "warm_columns": np.flatnonzero(wanted).tolist()}
+        params = params.replace(warm_columns=np.flatnonzero(wanted).tolist())
     pl = None
     if use_cache:
-        path = cache.solve_path(target, method, seed=seed, time_limit=time_limit,
-                                options=options, cache_dir=cache_dir)
+        path = cache.solve_path(target, method, seed=params.seed,
+                                time_limit=params.time_limit,
+                                options=params.options() or None, cache_dir=cache_dir)
         pl = cache.load_placement(path, target) if path.exists() else None
     if pl is None:
-        pl = solve(target, method, time_limit=time_limit, seed=seed, options=options)
+        # (a method registered without declarations is known by its name only)
+        pl = solve(target, params) if method == params.METHOD else solve(
+            target, method, time_limit=params.time_limit, seed=params.seed,
+            options=params.options() or None)
         if use_cache:
             cache.store_placement(path, pl, target)
     if pl.selected is not None:

@@ -103,17 +103,18 @@ _HEURISTICS = {"greedy": "seed-greedy", "greedy_reduced": "greedy",
                "lagrangian": "lagrangian"}
 #: Random tie orders of the seed's greedy: seeds 0..TIE_SEEDS-1 (columns greedy_ties_*).
 TIE_SEEDS = 20
-_EXACT = "highs"
+_EXACT = "certified"
 #: Method options of the table runs. The Lagrangian method gets a fixed work budget, not a
 #: time limit, so every cell is deterministic: 1000 subgradient iterations and 30 weighting
 #: search steps per unit of work (the earlier budget, 3000 iterations at the default 100
 #: steps, took 1.7-4.6 min per clinic cell; this one takes 13-15 s alone, 19-42 s beside
 #: another cell, and finds the same counts but one, clinic n = 5: 86 against 85).
 _OPTIONS = {"lagrangian": {"max_iterations": 1000, "weighting_ratio": 30.0},
-            # the exact column: first certify a 1% gap (HiGHS prunes what cannot beat the
+            # the exact column: the certified pipeline without its Lagrangian stage, HiGHS
+            # from greedy: first certify a 1% gap (HiGHS prunes what cannot beat the
             # incumbent by 1%: clinic n = 7, bound 119 against 120 in 55 s, where the plain
             # solve is at 117.9 after 535 s), then prove optimality in the time left
-            _EXACT: {"certify_gap": 0.01}}
+            _EXACT: {"lagrangian": False, "certify_gap": 0.01}}
 #: Default time limit of each exact solve of a table [s]. HiGHS proves Table IV's clinic
 #: cells n = 1..6 in 30-105 s each alone, 29-154 s two at a time on 2 cores (Table III's
 #: cells take under 3 s); clinic n = 7 is certified within 0.83% (119 against 120) by the

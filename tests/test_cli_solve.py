@@ -141,7 +141,7 @@ def test_option_reaches_the_method_and_is_recorded():
      "--option lp_sahre=0.3: method 'lagrangian' has no option 'lp_sahre' (its options: "
      "core, core_per_row, fix_fraction,"),
     (["--method", "lagrangian", "--option", "lp_share=5"],
-     "--option lp_share=5: options['lp_share']: must lie in (0.0, 1.0), got 5"),
+     "--option lp_share=5: options['lp_share']: must lie in (0, 1), got 5"),
     (["--method", "lagrangian", "--option", "lp_init=fast"], "options['lp_init']: must be"),
     (["--method", "lagrangian", "--option", "max_iterations=1.5"],
      "options['max_iterations']: must be an integer >= 1, got 1.5"),

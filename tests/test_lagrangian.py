@@ -223,7 +223,6 @@ def test_empty_and_infeasible_problems_behave_like_every_method():
 @pytest.mark.parametrize("options, match", [
     ({"max_iterations": 0}, r"options\['max_iterations'\].*got 0"),
     ({"max_iterations": 2.5}, r"options\['max_iterations'\]"),
-    ({"max_iterations": None, "max_stall_restarts": None}, r"options\['max_iterations'\]"),
     ({"mip_rel_gap": 1.0}, r"options\['mip_rel_gap'\].*got 1.0"),
     ({"step_factor": 0}, r"options\['step_factor'\]"),
     ({"fix_fraction": 1.5}, r"options\['fix_fraction'\]"),

@@ -1,19 +1,22 @@
-"""Options shared by several commands, each defined once with its unit and default."""
+"""Options shared by several commands, each declared once (here) with its check and help.
+
+Every command takes ``--json``, ``--force``, ``--seed``, ``--cover``, ``--rgbd/--no-rgbd``,
+``--time-limit``, ``--workers`` and ``--scheduler`` from these decorators; a command says
+only what its seed seeds, or what else its ``--force`` allows, in words of its own. The
+solver's ``--method`` and ``--option`` are in :mod:`lpopt.cli._solver_options` (they import
+the solver registry, which a command that does not solve does not pay for).
+"""
 
 from __future__ import annotations
 
-import re
-
 import click
 
-from ..checks import max_workers
+from ..checks import MAX_COVER_N, max_workers
 from ..cluster import resolve_scheduler
 from ..errors import InputError
-from ..problem import CoverageProblem
-from ..solvers import METHODS, solve
 
-__all__ = ["method_option", "workers_option", "scheduler_option", "time_limit_option",
-           "rgbd_option", "json_option", "solver_options_option", "parse_solver_options"]
+__all__ = ["workers_option", "scheduler_option", "time_limit_option", "rgbd_option",
+           "json_option", "force_option", "seed_option", "cover_option"]
 
 #: ``--rgbd/--no-rgbd``: None keeps the scenario's own sensor configuration.
 rgbd_option = click.option("--rgbd/--no-rgbd", default=None,
@@ -23,24 +26,39 @@ json_option = click.option("--json", "as_json", is_flag=True,
                            help="Print exactly one JSON object on stdout.")
 
 
-class _MethodOption(click.Option):
-    """``--method``: its help lists every registered solver with its one-line description.
-
-    The registry (and so numba and the solver backends) is imported only when the help is
-    printed, so ``lpopt --help`` and commands that do not solve stay cheap.
-    """
-    def get_help_record(self, ctx):
-
-        listing = "; ".join(f"{name}: {m.description}" + (" (exact)" if m.exact else "")
-                            + (f" [solve() options: {', '.join(m.options)}]" if m.options else "")
-                            for name, m in METHODS.items())
-        self.help = f"Solver method, one of: {listing}."
-        return super().get_help_record(ctx)
+def force_option(also: str = ""):
+    """``--force``: replace an output file lpopt did not write; ``also``: what else it
+    allows in this command."""
+    return click.option("--force", is_flag=True,
+                        help="Replace an existing output file that lpopt did not write or that "
+                             "is of another kind (never an input)" + (f"; {also}" if also else "")
+                             + ".")
 
 
-def method_option(default: str):
-    return click.option("--method", default=default, show_default=True, cls=_MethodOption,
-                        help="Solver method (see --help).")
+def seed_option(default: int | None = 0, what: str = "the solver"):
+    """``--seed``: an integer >= 0 (None: the default of what it seeds)."""
+    return click.option("--seed", type=click.IntRange(min=0), default=default,
+                        show_default=default is not None,
+                        help=f"Seed of {what}, an integer >= 0 (the same seed gives the same "
+                             f"answer).")
+
+
+def _check_cover(ctx, param, value):
+    """``--cover`` checked before any work, with one message for every command."""
+    if value is not None and value < 1:
+        raise InputError(f"--cover: must be an integer >= 1, got {value}")
+    if value is not None and value > MAX_COVER_N:
+        raise InputError(f"--cover: must be at most {MAX_COVER_N}, got {value}")
+    return value
+
+
+def cover_option(default: int | None = 1, *, dest: str = "cover_n", what: str = ""):
+    """``--cover N``: the cover factor, 1..:data:`~lpopt.checks.MAX_COVER_N`."""
+    return click.option("--cover", dest, type=int, default=default,
+                        show_default=default is not None, callback=_check_cover,
+                        help=f"Cover factor n (1..{MAX_COVER_N}): every clause (row) needs "
+                             f"min(n, |clause|) markers (columns)" + (f"; {what}" if what else "")
+                             + ".")
 
 
 def _check_workers(ctx, param, value):
@@ -81,63 +99,3 @@ def time_limit_option(help_text: str = "Time limit of the solve [s] (default: no
     return click.option("--time-limit", "time_limit",
                         type=click.FloatRange(min=0, min_open=True), default=None,
                         help=help_text)
-
-
-#: ``--option KEY=VALUE`` (repeatable): one option of the chosen method's ``solve()``.
-solver_options_option = click.option(
-    "--option", "solver_options", multiple=True, metavar="KEY=VALUE",
-    help="An option of the method, as solve(options=...) takes it (repeatable; see "
-         "--method's help for each method's keys). VALUE is read as an integer, a number, "
-         "true/false, or else a string: --option lp_init=ipm --option lp_share=0.3.")
-
-_INT = re.compile(r"[+-]?\d+")
-
-
-def _value(text: str):
-    """``KEY=VALUE``'s value: int, float, bool (true/false, any case) or the string."""
-    if _INT.fullmatch(text):
-        return int(text)
-    low = text.lower()
-    if low in ("true", "false"):
-        return low == "true"
-    try:
-        return float(text)
-    except ValueError:
-        return text
-
-
-def parse_solver_options(method: str, items, *, time_limit=None) -> dict:
-    """The ``--option KEY=VALUE`` items as an options dict, checked against ``method``.
-
-    Keys are checked against ``METHODS[method].options``; values by solving a two-column
-    problem with them (the method's own checks, so the error is the one the real solve
-    would raise), before any long work. Every error is one :class:`InputError` line that
-    names the option and the method's keys.
-
-    >>> parse_solver_options("lagrangian", ["lp_init=ipm", "lp_share=0.25", "core=false"])
-    {'lp_init': 'ipm', 'lp_share': 0.25, 'core': False}
-    """
-    allowed = METHODS[method].options
-    keys = ", ".join(sorted(allowed)) or "none"
-    out = {}
-    for item in items:
-        key, sep, text = item.partition("=")
-        key = key.strip()
-        if not sep or not key:
-            raise InputError(f"--option {item!r}: must be KEY=VALUE (method {method!r} "
-                             f"takes: {keys})")
-        if key not in allowed:
-            raise InputError(f"--option {item}: method {method!r} has no option {key!r} "
-                             f"(its options: {keys})")
-        if key in out:
-            raise InputError(f"--option {item}: {key!r} is given twice (method {method!r} "
-                             f"takes: {keys})")
-        out[key] = _value(text.strip())
-    if out:
-        probe = CoverageProblem([[1, 1]], costs=[1.0, 2.0], name="option-check")
-        try:
-            solve(probe, method, time_limit=time_limit, seed=0, options=dict(out))
-        except InputError as exc:
-            raise InputError(f"--option {' '.join(items)}: {exc} (method {method!r} "
-                             f"takes: {keys})") from None
-    return out

@@ -8,6 +8,7 @@ from .._io import set_quiet
 from ..config import default_rows, describe_defaults
 from ..scenario import SECTION_TYPES, list_scenarios
 from . import emit_json, main
+from ._options import json_option
 
 __all__ = ["scenarios_cmd"]
 
@@ -15,7 +16,7 @@ __all__ = ["scenarios_cmd"]
 @main.command("scenarios")
 @click.option("--defaults", is_flag=True,
               help="Print every scenario key with its default, unit and source instead.")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+@json_option
 def scenarios_cmd(defaults: bool, as_json: bool) -> None:
     """List the built-in scenarios (name, description, TOML path), or every default."""
     if defaults:

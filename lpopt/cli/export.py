@@ -25,6 +25,7 @@ from ..plotting import install_sheet, is_figure_file, write_pages
 from ..provenance import meta_dict, meta_path
 from ..scenario import build_environment, scenario_input_files
 from . import emit_json, main
+from ._options import force_option, json_option
 from ._markers import placement_markers, placement_scenario
 
 __all__ = ["export_cmd"]
@@ -100,9 +101,8 @@ def _same_kind(fmt: str):
 @click.option("--rgbd/--no-rgbd", default=None,
               help="Sensors of the scenario (default: as the placement was made); they do not "
                    "change the export, only which scenario the sidecar names.")
-@click.option("--force", is_flag=True,
-              help="Replace an existing --out file of another kind (never an input).")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+@force_option()
+@json_option
 def export_cmd(scenario, placement, fmt, out, aruco_dict, frame_id, z_m, rows_per_page, rgbd,
                force, as_json):
     """Export the markers of PLACEMENT (a placement CSV of SCENARIO) for installing them.

@@ -12,6 +12,7 @@ from ..config import CameraConfig, PlacementConfig
 from ..geometry import candidate_grid, save_geojson
 from ..geometry.generate import generate_plan
 from . import emit_json, main
+from ._options import force_option, json_option, seed_option
 
 __all__ = ["generate_cmd"]
 
@@ -30,8 +31,7 @@ def _written_by_lpopt(path) -> bool:
 @click.option("--size", "size_m2", type=float, default=2000.0, show_default=True,
               help="Target gross floor area [m^2] (200-200000); with the default candidate "
                    "grid about 1.0-1.5 candidates per m^2.")
-@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
-              help="Layout seed (same seed, same bytes).")
+@seed_option(0, "the layout (the same seed writes the same bytes)")
 @click.option("--out", "out", required=True, type=click.Path(dir_okay=False),
               help="Output GeoJSON file (walls listed, rooms named).")
 @click.option("--min-wall-length", "min_wall_length_m", type=click.FloatRange(min=0),
@@ -41,9 +41,8 @@ def _written_by_lpopt(path) -> bool:
                    "\"generated\" give the same walls).")
 @click.option("--candidates/--no-candidates", default=True, show_default=True,
               help="Count the default candidate grid (square, default camera, 0.2 m margin).")
-@click.option("--force", is_flag=True,
-              help="Replace an existing file that lpopt did not write (a hand-drawn plan).")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+@force_option()
+@json_option
 def generate_cmd(family: str, size_m2: float, seed: int, out: str, min_wall_length_m: float,
                  candidates: bool, force: bool, as_json: bool) -> None:
     """Generate a FAMILY building (office, mall, terminal) and write it to --out.

@@ -29,6 +29,7 @@ from ..scenario import (
 )
 from ..verify import trace_trajectory
 from . import emit_json, main
+from ._options import force_option, json_option
 from ._markers import placement_markers, placement_scenario
 
 __all__ = ["plot_cmd"]
@@ -66,9 +67,8 @@ __all__ = ["plot_cmd"]
               help="Resolution of a raster image (PNG) [dots per inch]; vector formats "
                    "ignore it.")
 @click.option("--no-cache", is_flag=True, help="With --heatmap: rebuild the coverage matrix.")
-@click.option("--force", is_flag=True,
-              help="Replace an existing --out file of another kind (never an input).")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+@force_option()
+@json_option
 def plot_cmd(scenario: str, out: str, placement, ids, rooms, near_wall, trace, trajectory,
              heatmap, rgbd, n_traj: int, dpi: int, no_cache, force: bool,
              as_json: bool) -> None:

@@ -9,7 +9,7 @@ import click
 from .._io import check_folder, guard_output, set_quiet
 from ..tables import TIME_LIMIT_S, make_figures, output_files, run_table, write_table
 from . import emit_json, main
-from ._options import scheduler_option, workers_option
+from ._options import force_option, json_option, scheduler_option, seed_option, workers_option
 
 
 @main.command("reproduce")
@@ -21,14 +21,11 @@ from ._options import scheduler_option, workers_option
 @click.option("--time-limit", "time_limit_s", default=TIME_LIMIT_S, show_default=True,
               type=click.FloatRange(min=0, min_open=True),
               help="Time limit of each exact solve [s].")
-@click.option("--seed", default=0, show_default=True, type=int, help="Seed of every solver.")
+@seed_option(0, "every solver")
 @click.option("--no-cache", is_flag=True, help="Rebuild every coverage matrix.")
 @click.option("--no-figures", is_flag=True, help="Tables only.")
-@click.option("--force", is_flag=True,
-              help="Replace files in --out that lpopt did not write (a table3.csv of another "
-                   "kind).")
-@click.option("--json", "as_json", is_flag=True,
-              help="Print one JSON object (files and timings).")
+@force_option("in --out (a table3.csv of another kind)")
+@json_option
 def reproduce_cmd(what, out_dir, workers, scheduler, time_limit_s, seed, no_cache, no_figures,
                   force, as_json):
     """Recompute the seed's Table III (corridor) and/or Table IV (Willow, clinic) with exact optima.

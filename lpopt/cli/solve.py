@@ -9,18 +9,13 @@ from pathlib import Path
 import click
 
 from .. import _io
-from ..checks import MAX_COVER_N
 from ..errors import InputError
 from ..orlib import packaged_instance_path, packaged_instances, read_orlib
 from ..problem_io import load_problem
-from ..solvers import METHODS, solve
+from ..solvers import solve
 from . import emit_json, main
-from ._options import (
-    method_option,
-    parse_solver_options,
-    solver_options_option,
-    time_limit_option,
-)
+from ._options import cover_option, json_option, seed_option, time_limit_option
+from ._solver_options import SolverCommand, method_option, solver_options_option, solver_params
 
 __all__ = ["solve_command", "load_any_problem", "resolve_problem_path"]
 
@@ -64,16 +59,15 @@ def load_any_problem(path: str | Path):
                      f"({', '.join(packaged_instances())})")
 
 
-@main.command("solve")
+@main.command("solve", cls=SolverCommand)
 @click.argument("problem_path", metavar="PROBLEM", type=click.Path(dir_okay=False))
-@click.option("--cover", "cover", type=int, default=None,
-              help=f"Cover factor n (1..{MAX_COVER_N}): every row needs min(n, |row|) columns.")
+@cover_option(None, dest="cover")
 @method_option("greedy")
 @time_limit_option()
 @click.option("--unit-costs", is_flag=True, help="Set every column cost to 1.")
-@click.option("--seed", type=int, default=None, help="Seed for deterministic results.")
+@seed_option(None, "the method (default: its own)")
 @solver_options_option
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+@json_option
 def solve_command(problem_path, cover, method, time_limit, unit_costs, seed, solver_options,
                   as_json):
     """Solve the set-multicover PROBLEM (OR-Library scp*/rail* file or lpopt .npz).
@@ -86,23 +80,17 @@ def solve_command(problem_path, cover, method, time_limit, unit_costs, seed, sol
     """
     if as_json:
         _io.set_quiet(True)
-    if method not in METHODS:
-        raise InputError(f"--method: must be one of {', '.join(METHODS)}; got {method!r}")
-    options = parse_solver_options(method, solver_options, time_limit=time_limit)
+    params = solver_params(method, solver_options, time_limit=time_limit, seed=seed)
+    options = params.options()
     problem = load_any_problem(problem_path)
     if unit_costs:
         problem = problem.unit_costs()
-    n_capped = 0
     if cover is not None:
-        if cover < 1:
-            raise InputError(f"--cover: must be an integer >= 1, got {cover}")
-        if cover > MAX_COVER_N:
-            raise InputError(f"--cover: must be at most {MAX_COVER_N}, got {cover}")
         problem, n_capped = problem.with_cover(cover)
         if n_capped:
             logger.warning("%d rows have fewer than %d columns: their need was capped",
                            n_capped, cover)
-    result = solve(problem, method, time_limit=time_limit, seed=seed, options=options or None)
+    result = solve(problem, params)
     payload = {
         "method": result.method,
         "status": result.status.value,
@@ -116,6 +104,8 @@ def solve_command(problem_path, cover, method, time_limit, unit_costs, seed, sol
         "n_cols": problem.n_cols,
         "options": options,
     }
+    if "stages" in result.info:  # a composition (method certified): its stages and times
+        payload["stages"] = result.info["stages"]
     if as_json:
         emit_json(payload)
     else:

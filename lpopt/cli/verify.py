@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import click
 import numpy as np
@@ -24,6 +25,7 @@ from ..scenario import (
 )
 from ..verify import scenario_mismatch, verify_placement
 from . import EXIT_VIOLATIONS, emit_json, main
+from ._options import cover_option, force_option, seed_option
 from ._options import json_option as _JSON
 from ._options import rgbd_option as _RGBD
 
@@ -82,9 +84,8 @@ def _is_report(path) -> bool:
               help="Probability that a landmark encounter is missed (Monte Carlo).")
 @click.option("--runs", type=click.IntRange(min=0), default=0, show_default=True,
               help="Monte Carlo runs per trajectory.")
-@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
-              help="Monte Carlo seed; with --paths also the [trajectories] seed of the fresh "
-                   "paths.")
+@seed_option(0, "the Monte Carlo, and with --paths the [trajectories] seed of the fresh "
+             "paths")
 @click.option("--paths", "n_paths", type=click.IntRange(min=1), default=None,
               help="Verify on N fresh paths of the scenario's own generator ([trajectories] "
                    "count = N, seed = --seed, sampling = 'iid': each path an independent draw) "
@@ -93,9 +94,8 @@ def _is_report(path) -> bool:
 @click.option("--confidence", type=click.FloatRange(0, 1, min_open=True, max_open=True),
               default=0.95, show_default=True,
               help="Confidence of the --paths upper bound.")
-@click.option("--cover", "cover_n", type=click.IntRange(min=1), default=None,
-              help="Cover factor the placement was made for, for 1 - zeta next to the Monte "
-                   "Carlo (default: from the placement's .meta.json, else 1).")
+@cover_option(None, what="the factor the placement was made for, for 1 - zeta next to the "
+              "Monte Carlo (default: from the placement's .meta.json, else 1)")
 @click.option("--report", type=click.Path(dir_okay=False), default=None,
               help="Also write a CSV of the violating trajectories: the first step, time and "
                    "pose where f(P) > xi.")
@@ -103,12 +103,10 @@ def _is_report(path) -> bool:
               help="Also draw the plan with the markers and, for each violating trajectory, "
                    "its path up to and the point where f(P) first exceeds xi (.png, .pdf, "
                    ".svg, .jpg).")
-@click.option("--force", is_flag=True,
-              help="Verify even when the placement's .meta.json names another scenario, "
-                   "building, sensor configuration or bound.")
+@force_option("verify even when the placement's .meta.json names another scenario, "
+              "building, sensor configuration or bound")
 @_JSON
-def verify_cmd(scenario, placement, rgbd, miss_prob, runs, seed, n_paths, confidence, cover_n,
-               report, plot, force, as_json):
+def verify_cmd(**kw):
     """Run the full EKF with the landmarks of PLACEMENT along every trajectory of SCENARIO.
 
     Without --paths the trajectories are the scenario's own: for a placement made from them
@@ -119,75 +117,37 @@ def verify_cmd(scenario, placement, rgbd, miss_prob, runs, seed, n_paths, confid
     Exit code 0 when every trajectory stays within xi with every detection made, 3 when some
     trajectory exceeds it (they are listed in --json and --report), 2 on bad input.
     """
-    set_quiet(as_json)
-    scen = _scenario(scenario, rgbd)
-    sample = scen
-    if n_paths is not None:
-        scen = fresh_scenario(scen, n_paths, seed)
-    if report is not None:
-        guard_output(report, option="--report", suffixes=(".csv",),
-                     inputs=[*scenario_input_files(scen), placement, meta_path(placement)],
-                     same_kind=_is_report, force=force)
-    if plot is not None:
-        guard_output(plot, option="--plot", suffixes=FIGURE_SUFFIXES,
-                     inputs=[*scenario_input_files(scen), placement, meta_path(placement),
-                             report], same_kind=is_figure_file, force=force)
-    meta = None if force else _placement_meta(placement)
+    a = SimpleNamespace(**kw)
+    set_quiet(a.as_json)
+    sample = _scenario(a.scenario, a.rgbd)
+    scen = sample if a.n_paths is None else fresh_scenario(sample, a.n_paths, a.seed)
+    _guard_outputs(a, scen)
+    meta = None if a.force else _placement_meta(a.placement)
     if meta is not None and isinstance(meta.get("scenario"), dict):
         why = scenario_mismatch(meta["scenario"], sample)
         if why:
-            raise InputError(f"placement {placement}: {why}; verify it on the scenario it was "
-                             f"made for, or pass --force")
+            raise InputError(f"placement {a.placement}: {why}; verify it on the scenario it "
+                             f"was made for, or pass --force")
     env = build_environment(scen)
-    if runs:  # the Monte Carlo's cost, before it starts (issue 29)
+    if a.runs:  # the Monte Carlo's cost, before it starts (issue 29)
         steps = sum(t.n_steps for t in env.trajectories)
-        check_work([(f"--runs {runs} Monte Carlo runs x {steps} steps of the "
-                     f"{len(env.trajectories)} trajectories", float(runs) * steps)], "verify")
-    # candidate indices are checked against this scenario's candidates unless --force
-    # verifies the markers' coordinates on another scenario
-    xy = read_placement_csv(placement, candidates_xy=None if force else env.candidates)
-    outside = ~env.plan.contains(xy) if len(xy) else np.zeros(0, bool)
-    if outside.any():
-        i = int(np.argmax(outside))
-        click.echo(f"warning: {int(outside.sum())} marker(s) of {placement} lie outside the "
-                   f"free space of {scen.name} (first: row {i + 2}, ({xy[i, 0]:.2f}, "
-                   f"{xy[i, 1]:.2f}) m); they are kept but a walker may never see them",
-                   err=True)
-    res = verify_placement(scen, xy, env=env, miss_prob=miss_prob, runs=runs, seed=seed,
-                           show_progress=not as_json)
-    summary = res.summary()
-    if cover_n is None:
-        cover_n = _placement_cover_n(meta if meta is not None else
-                                     _placement_meta_quiet(placement))
-    m = np.array([t.n_landmarks_met for t in res.trajectories], dtype=np.int64)
-    success = success_probability(m, cover_n, miss_prob) if m.size else np.zeros(0)
-    summary["cover_n"] = cover_n
-    summary["min_success_zeta"] = float(success.min()) if success.size else 1.0
-    summary["violating"] = res.violations()
-    summary["n_markers_outside"] = int(outside.sum())
-    made_from = _made_from_these_paths(meta, scen)
-    summary["paths"] = "fresh" if n_paths is not None else "scenario"
-    summary["made_from_these_paths"] = made_from
-    fresh = None
-    if n_paths is not None:
-        k, n = res.n_violating, len(res.trajectories)
-        fresh = {"n_paths": n, "seed": seed, "n_violating": k, "confidence": confidence,
-                 "upper_bound": clopper_pearson_upper(k, n, confidence),
-                 "distribution": (f"paths of [trajectories] kind = "
-                                  f"{scen.trajectories.kind!r}, sampling = 'iid' (each an "
-                                  f"independent draw of {sample.name}'s generator; every "
-                                  f"detection made)")}
-        summary["fresh_paths"] = fresh
-    if report is not None:
-        _write_report(report, res, {
-            "scenario": scen.to_dict(), "placement": str(placement), "miss_prob": miss_prob,
-            "runs": runs, "seed": seed, "cover_n": cover_n, "xi_m": res.xi_m,
-            "n_violating": res.n_violating, "fresh_paths": fresh})
-        summary["report"] = str(report)
-    if plot is not None:
-        save_figure(plot_violations(env, xy, res.violations(), xi_m=res.xi_m), plot)
-        summary["plot"] = str(plot)
-    if as_json:
+        check_work([(f"--runs {a.runs} Monte Carlo runs x {steps} steps of the "
+                     f"{len(env.trajectories)} trajectories", float(a.runs) * steps)], "verify")
+    xy, outside = _markers(a, scen, env)
+    res = verify_placement(scen, xy, env=env, miss_prob=a.miss_prob, runs=a.runs, seed=a.seed,
+                           show_progress=not a.as_json)
+    summary, success = _summary(a, res, meta, scen, sample, outside)
+    if a.report is not None:
+        _write_report(a.report, res, {
+            "scenario": scen.to_dict(), "placement": str(a.placement),
+            "miss_prob": a.miss_prob, "runs": a.runs, "seed": a.seed,
+            "cover_n": summary["cover_n"], "xi_m": res.xi_m, "n_violating": res.n_violating,
+            "fresh_paths": summary.get("fresh_paths")})
+        summary["report"] = str(a.report)
+    if a.plot is not None:
+        save_figure(plot_violations(env, xy, res.violations(), xi_m=res.xi_m), a.plot)
+        summary["plot"] = str(a.plot)
+    if a.as_json:
         summary["trajectories"] = [
             {"max_uncertainty_m": t.max_uncertainty_m, "n_landmarks_met": t.n_landmarks_met,
              "violation_rate": t.violation_rate, "success_zeta": float(p),
@@ -195,33 +155,91 @@ def verify_cmd(scenario, placement, rgbd, miss_prob, runs, seed, n_paths, confid
             for t, p in zip(res.trajectories, success)]
         emit_json(summary)
     else:
-        click.echo(f"{scen.name}: {len(xy)} landmarks, {summary['n_trajectories']} trajectories, "
-                   f"max f(P) = {summary['max_uncertainty_m']:.4f} m (xi = {res.xi_m} m), "
-                   f"{summary['n_violating']} trajectories above xi"
-                   + ("" if res.violation_rate is None else
-                      f"; Monte Carlo violation rate {res.violation_rate:.4f} "
-                      f"(miss prob {miss_prob}, {runs} runs) against 1 - zeta >= "
-                      f"{summary['min_success_zeta']:.4f} for n = {cover_n}"))
-        for v in res.violations()[:10]:
-            click.echo(f"  trajectory {v['trajectory']}: f(P) = {v['uncertainty_m']:.4f} m > xi "
-                       f"first at step {v['step']} (t = {v['t_s']:.1f} s, x = {v['x_m']:.2f} m, "
-                       f"y = {v['y_m']:.2f} m)")
-        if res.n_violating > 10:
-            click.echo(f"  ... and {res.n_violating - 10} more"
-                       + (f" (all in {report})" if report else " (--report FILE lists all)"))
-        if fresh is not None:
-            click.echo(f"fresh paths: {fresh['n_violating']} of {fresh['n_paths']} (seed "
-                       f"{seed}) above xi; with confidence {confidence:g}, at most "
-                       f"{fresh['upper_bound']:.4g} of {sample.name}'s generator's paths exceed "
-                       f"xi (one-sided Clopper-Pearson; the paths are i.i.d. draws of "
-                       f"[trajectories] kind = {scen.trajectories.kind!r})")
-        elif made_from:
-            click.echo(f"note: these are the {len(res.trajectories)} paths the placement was "
-                       f"made from, so this shows it holds on its sample only; "
-                       f"--paths N --seed S checks it on fresh paths of the same generator",
-                       err=True)
+        _echo(a, res, summary, scen, sample, len(xy))
     if res.n_violating:
         raise SystemExit(EXIT_VIOLATIONS)
+
+
+def _guard_outputs(a, scen) -> None:
+    """--report and --plot checked before any work (never an input, never another kind)."""
+    inputs = [*scenario_input_files(scen), a.placement, meta_path(a.placement)]
+    if a.report is not None:
+        guard_output(a.report, option="--report", suffixes=(".csv",), inputs=inputs,
+                     same_kind=_is_report, force=a.force)
+    if a.plot is not None:
+        guard_output(a.plot, option="--plot", suffixes=FIGURE_SUFFIXES,
+                     inputs=[*inputs, a.report], same_kind=is_figure_file, force=a.force)
+
+
+def _markers(a, scen, env):
+    """The placement's marker coordinates, and which lie outside the free space (a
+    warning). Candidate indices are checked against this scenario's candidates unless
+    --force verifies the markers' coordinates on another scenario."""
+    xy = read_placement_csv(a.placement, candidates_xy=None if a.force else env.candidates)
+    outside = ~env.plan.contains(xy) if len(xy) else np.zeros(0, bool)
+    if outside.any():
+        i = int(np.argmax(outside))
+        click.echo(f"warning: {int(outside.sum())} marker(s) of {a.placement} lie outside the "
+                   f"free space of {scen.name} (first: row {i + 2}, ({xy[i, 0]:.2f}, "
+                   f"{xy[i, 1]:.2f}) m); they are kept but a walker may never see them",
+                   err=True)
+    return xy, outside
+
+
+def _summary(a, res, meta, scen, sample, outside):
+    """The JSON summary (without the per-trajectory list) and 1 - zeta per trajectory."""
+    summary = res.summary()
+    cover_n = a.cover_n
+    if cover_n is None:
+        cover_n = _placement_cover_n(meta if meta is not None else
+                                     _placement_meta_quiet(a.placement))
+    m = np.array([t.n_landmarks_met for t in res.trajectories], dtype=np.int64)
+    success = success_probability(m, cover_n, a.miss_prob) if m.size else np.zeros(0)
+    summary["cover_n"] = cover_n
+    summary["min_success_zeta"] = float(success.min()) if success.size else 1.0
+    summary["violating"] = res.violations()
+    summary["n_markers_outside"] = int(outside.sum())
+    summary["paths"] = "fresh" if a.n_paths is not None else "scenario"
+    summary["made_from_these_paths"] = _made_from_these_paths(meta, scen)
+    if a.n_paths is not None:
+        k, n = res.n_violating, len(res.trajectories)
+        summary["fresh_paths"] = {
+            "n_paths": n, "seed": a.seed, "n_violating": k, "confidence": a.confidence,
+            "upper_bound": clopper_pearson_upper(k, n, a.confidence),
+            "distribution": (f"paths of [trajectories] kind = {scen.trajectories.kind!r}, "
+                             f"sampling = 'iid' (each an independent draw of {sample.name}'s "
+                             f"generator; every detection made)")}
+    return summary, success
+
+
+def _echo(a, res, summary: dict, scen, sample, n_markers: int) -> None:
+    """The human lines."""
+    click.echo(f"{scen.name}: {n_markers} landmarks, {summary['n_trajectories']} trajectories, "
+               f"max f(P) = {summary['max_uncertainty_m']:.4f} m (xi = {res.xi_m} m), "
+               f"{summary['n_violating']} trajectories above xi"
+               + ("" if res.violation_rate is None else
+                  f"; Monte Carlo violation rate {res.violation_rate:.4f} "
+                  f"(miss prob {a.miss_prob}, {a.runs} runs) against 1 - zeta >= "
+                  f"{summary['min_success_zeta']:.4f} for n = {summary['cover_n']}"))
+    for v in res.violations()[:10]:
+        click.echo(f"  trajectory {v['trajectory']}: f(P) = {v['uncertainty_m']:.4f} m > xi "
+                   f"first at step {v['step']} (t = {v['t_s']:.1f} s, x = {v['x_m']:.2f} m, "
+                   f"y = {v['y_m']:.2f} m)")
+    if res.n_violating > 10:
+        click.echo(f"  ... and {res.n_violating - 10} more"
+                   + (f" (all in {a.report})" if a.report else " (--report FILE lists all)"))
+    fresh = summary.get("fresh_paths")
+    if fresh is not None:
+        click.echo(f"fresh paths: {fresh['n_violating']} of {fresh['n_paths']} (seed "
+                   f"{a.seed}) above xi; with confidence {a.confidence:g}, at most "
+                   f"{fresh['upper_bound']:.4g} of {sample.name}'s generator's paths exceed "
+                   f"xi (one-sided Clopper-Pearson; the paths are i.i.d. draws of "
+                   f"[trajectories] kind = {scen.trajectories.kind!r})")
+    elif summary["made_from_these_paths"]:
+        click.echo(f"note: these are the {len(res.trajectories)} paths the placement was "
+                   f"made from, so this shows it holds on its sample only; "
+                   f"--paths N --seed S checks it on fresh paths of the same generator",
+                   err=True)
 
 
 def _made_from_these_paths(meta: dict | None, scen) -> bool:

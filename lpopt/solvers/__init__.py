@@ -21,33 +21,53 @@ import math
 import time
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Callable
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
 from ..errors import InputError, SolverUnavailableError
 from ..problem import CoverageProblem
-from .greedy import SEED_GREEDY_OPTIONS, greedy, greedy_order, greedy_prune, seed_greedy
-from .highs import HIGHS_OPTIONS, highs
-from .ilp import ILP_OPTIONS, ilp
-from .lagrangian import LAGRANGIAN_OPTIONS, lagrangian
-from .lpround import LPROUND_OPTIONS, lp_round
+from .certified import certified
+from .greedy import greedy, greedy_order, greedy_prune, seed_greedy
+from .highs import highs
+from .ilp import ilp
+from .lagrangian import lagrangian
+from .lpround import lp_round
+from .params import (
+    CertifiedParams,
+    GreedyParams,
+    GreedyPruneParams,
+    HighsParams,
+    IlpParams,
+    LagrangianParams,
+    Limits,
+    LpRoundParams,
+    SeedGreedyParams,
+    knob,
+)
 from .result import Placement, Status, covers_all, make_placement, proven_by_bound
 
-__all__ = ["solve", "Placement", "Status", "METHODS", "Method"]
+__all__ = ["solve", "configure", "method_of", "Placement", "Status", "METHODS", "Method", "Limits",
+           "GreedyParams", "GreedyPruneParams", "SeedGreedyParams", "IlpParams", "HighsParams",
+           "LpRoundParams", "LagrangianParams", "CertifiedParams"]
 
 logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
 class Method:
-    """A registered solver: the callable, a one-line description, whether it is exact, and the
-    reduced problem it runs on."""
+    """A registered solver: the callable, a one-line description, whether it is exact, its
+    parameters' class and the reduced problem it runs on.
 
-    func: Callable[..., Placement]
+    ``func(problem, params)`` gets the checked parameters (an instance of ``params``). A
+    method registered the older way, with ``{option: help}`` for ``params``, keeps its
+    ``func(problem, *, time_limit, seed, options)`` and an options dict of those keys.
+    """
+
+    func: Callable[[CoverageProblem, Limits], Placement]
     description: str
     exact: bool
-    options: MappingProxyType
+    params: type[Limits] | Mapping
     #: The problem :func:`lpopt.placement.place_on_coverage` hands the method: ``"none"``,
     #: the merged clause matrix as it is (the exact reductions' row drops would change the
     #: method's answer: the seed's greedy); ``"rows"``, after the row reductions (the
@@ -56,50 +76,80 @@ class Method:
     #: only need the optimum to be the same).
     reduction: str = "columns"
 
-    def __call__(self, problem, **kwargs) -> Placement:
-        return self.func(problem, **kwargs)
+    def __post_init__(self) -> None:
+        if isinstance(self.params, type) and issubclass(self.params, Limits):
+            return
+        func, keys = self.func, dict(self.params)
+        name = getattr(func, "__name__", "method")
+        fields = [(k, Any, knob(None, str(doc), kind="any", none=True)) for k, doc in keys.items()]
+        cls = dataclasses.make_dataclass(f"{name}_params", fields, bases=(Limits,), frozen=True,
+                                         kw_only=True, namespace={"METHOD": name})
+
+        def call(problem, p):
+            return func(problem, time_limit=p.time_limit, seed=p.seed,
+                        options=p.options() or None)
+        object.__setattr__(self, "params", cls)
+        object.__setattr__(self, "func", call)
+
+    @property
+    def options(self) -> MappingProxyType:
+        """``{option: help}``, from the declaration of :attr:`params`."""
+        return MappingProxyType(self.params.option_help())
+
+    def __call__(self, problem, params: Limits | None = None) -> Placement:
+        return self.func(problem, self.params() if params is None else params)
 
 
-def _m(func, description, exact, options=None, reduction="columns"):
-    return Method(func, description, exact, MappingProxyType(dict(options or {})), reduction)
+def _lagrangian(problem: CoverageProblem, params: LagrangianParams) -> Placement:
+    return lagrangian(problem, time_limit=params.time_limit, seed=params.seed, options=params)
 
 
 #: Registry of solver methods by name (read-only).
 METHODS: MappingProxyType = MappingProxyType({
-    "greedy": _m(greedy, "greedy multicover on the reduced problem (most unsatisfied rows "
-                 "per cost)", False, reduction="rows"),
-    "greedy-prune": _m(greedy_prune, "greedy, then reverse delete of redundant picks", False,
-                       reduction="rows"),
-    "ilp": _m(ilp, "exact ILP modelled in cvxpy, solved by HiGHS", True, ILP_OPTIONS),
-    "highs": _m(highs, "exact ILP built directly in highspy, warm-started from greedy or from "
-                "the Lagrangian method (its bound reported beside HiGHS's); the MIP's LP by "
-                "IPM on large matrices", True, HIGHS_OPTIONS),
-    "lp-round": _m(lp_round, "LP relaxation (HiGHS simplex, IPM or PDLP) + "
-                   "threshold/randomised rounding + prune", False, LPROUND_OPTIONS),
-    "lagrangian": _m(lagrangian, "Lagrangian relaxation from the LP dual + subgradient, CFT "
-                     "greedy, fixing, refinement and local search (anytime, certified "
-                     "bound)", False,
-                     LAGRANGIAN_OPTIONS),
-    "seed-greedy": _m(seed_greedy, "the seed's Sec. III-B greedy: on the raw clause matrix, "
-                      "identical clauses counted each time (row multiplicities), unreduced",
-                      False, SEED_GREEDY_OPTIONS, reduction="none"),
+    "greedy": Method(greedy, "greedy multicover on the reduced problem (most unsatisfied rows "
+                     "per cost)", False, GreedyParams, reduction="rows"),
+    "greedy-prune": Method(greedy_prune, "greedy, then reverse delete of redundant picks",
+                           False, GreedyPruneParams, reduction="rows"),
+    "ilp": Method(ilp, "exact ILP modelled in cvxpy, solved by HiGHS", True, IlpParams),
+    "highs": Method(highs, "exact ILP built directly in highspy, warm-started from greedy; the "
+                    "MIP's LP by IPM on large matrices", True, HighsParams),
+    "lp-round": Method(lp_round, "LP relaxation (HiGHS simplex, IPM or PDLP) + "
+                       "threshold/randomised rounding + prune", False, LpRoundParams),
+    "lagrangian": Method(_lagrangian, "Lagrangian relaxation from the LP dual + subgradient, "
+                         "CFT greedy, fixing, refinement and local search (anytime, certified "
+                         "bound)", False, LagrangianParams),
+    "seed-greedy": Method(seed_greedy, "the seed's Sec. III-B greedy: on the raw clause "
+                          "matrix, identical clauses counted each time (row multiplicities), "
+                          "unreduced", False, SeedGreedyParams, reduction="none"),
+    "certified": Method(certified, "the certified pipeline, stages lagrangian (placement and "
+                        "bound), probe (block-sum proof), highs (the MIP to certify_gap, from "
+                        "the best placement) and prove (the MIP to mip_rel_gap in the time "
+                        "left); info['stages'] reports each", True, CertifiedParams),
 })
 
 
-def _check_args(problem, method, time_limit, seed):
-    if not isinstance(problem, CoverageProblem):
-        raise InputError(f"problem: must be a CoverageProblem, got {type(problem).__name__}")
-    if method not in METHODS:
+def configure(method: str | Limits = "greedy", *, time_limit=None, seed=None, options=None,
+              **knobs) -> Limits:
+    """The parameters of a solve, checked: ``method`` a name of :data:`METHODS` (its
+    parameters from ``options`` and ``knobs``) or a configured parameters object (``options``,
+    ``knobs`` and a ``time_limit`` or ``seed`` that is not None replace its values).
+
+    >>> configure("highs", time_limit=10, mip_rel_gap=0.01)
+    HighsParams(time_limit=10.0, mip_rel_gap=0.01, max_iterations=None, seed=None, \
+write_model=None, warm_start=True, warm_columns=None, lp_algorithm='auto', watchdog='auto')
+    """
+    if isinstance(method, Limits):
+        if method.METHOD not in METHODS:
+            raise InputError(f"method: {type(method).__name__} configures no registered "
+                             f"method")
+        changes = {**(options or {}), **knobs}
+        changes.update({k: v for k, v in (("time_limit", time_limit), ("seed", seed))
+                        if v is not None})
+        return method.replace(**changes) if changes else method
+    if not isinstance(method, str) or method not in METHODS:
         raise InputError(f"method: must be one of {', '.join(METHODS)}; got {method!r}")
-    if time_limit is not None:
-        if isinstance(time_limit, bool) or not isinstance(time_limit, (int, float, np.number)) \
-                or not math.isfinite(time_limit) or time_limit <= 0:
-            raise InputError(f"time_limit: must be a positive number of seconds or None, "
-                             f"got {time_limit!r}")
-    if seed is not None and not isinstance(seed, np.random.Generator):
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise InputError(f"seed: must be None, an integer >= 0 or a numpy Generator, "
-                             f"got {seed!r}")
+    return METHODS[method].params.from_options(options, time_limit=time_limit, seed=seed,
+                                               **knobs)
 
 
 def _trivial(problem: CoverageProblem) -> Placement | None:
@@ -135,7 +185,7 @@ def _greedy_fallback(problem: CoverageProblem, result: Placement) -> Placement:
 
 #: Methods that solve LPs or MIPs (HiGHS, with absolute tolerances near 1e-6 to 1e-7):
 #: their costs are scaled before the solve (:func:`cost_scale`).
-SCALED_METHODS = frozenset({"highs", "ilp", "lp-round", "lagrangian"})
+SCALED_METHODS = frozenset({"highs", "ilp", "lp-round", "lagrangian", "certified"})
 #: Largest cost a method of :data:`SCALED_METHODS` is handed unscaled.
 _MAX_UNSCALED = 2.0 ** 24
 
@@ -164,6 +214,9 @@ def _scaled_back(problem: CoverageProblem, result: Placement, scale: float) -> P
     info = {**result.info, "cost_scale": scale}
     if "raw_lower_bound" in info:
         info["raw_lower_bound"] = info["raw_lower_bound"] / scale
+    if "stages" in info:  # a composition's stages: their objectives and bounds too
+        info["stages"] = [{**st, **{k: st[k] / scale for k in ("objective", "bound")
+                                    if st.get(k) is not None}} for st in info["stages"]]
     if result.selected is None:
         return dataclasses.replace(result, lower_bound=lower, info=info)
     out = make_placement(problem, result.selected, result.status, lower_bound=lower,
@@ -202,17 +255,33 @@ def _checked_claim(problem: CoverageProblem, result: Placement, method: str) -> 
                           info={**result.info, "optimal_claim_dropped": why})
 
 
-def solve(problem: CoverageProblem, method: str = "greedy", *, time_limit: float | None = None,
-          seed: int | np.random.Generator | None = None,
-          options: dict | None = None) -> Placement:
+def method_of(method: str | Limits, params: Limits) -> str:
+    """The name of the method a solve of ``params`` (``configure(method, ...)``) runs:
+    ``method`` itself, unless it was a configured object or a name whose options redirect
+    to another method (``highs`` with the older certified-pipeline options)."""
+    if isinstance(method, str) and type(params) is METHODS[method].params:
+        return method
+    return params.METHOD
+
+
+def solve(problem: CoverageProblem, method: str | Limits = "greedy", *,
+          time_limit: float | None = None, seed: int | np.random.Generator | None = None,
+          options: dict | None = None, **knobs) -> Placement:
     """Solve a set-multicover problem with a registered method.
+
+    >>> p = CoverageProblem([[1, 1, 0], [0, 1, 1]])
+    >>> solve(p, HighsParams(time_limit=10)).selected.tolist()
+    [1]
+    >>> solve(p, "lagrangian", max_iterations=50).status.value
+    'OPTIMAL'
 
     Parameters
     ----------
     problem : CoverageProblem
-    method : str
-        A key of :data:`METHODS`: ``greedy``, ``seed-greedy``, ``greedy-prune``, ``ilp``, ``highs``,
-        ``lp-round``, ``lagrangian``.
+    method : str or Limits
+        A key of :data:`METHODS` (``greedy``, ``seed-greedy``, ``greedy-prune``, ``ilp``,
+        ``highs``, ``lp-round``, ``lagrangian``, ``certified``), or that method's configured
+        parameters (:class:`HighsParams`, ...; :func:`configure`).
     time_limit : float, keyword-only, optional
         Seconds the exact and LP solvers may run (heuristics ignore it). When it strikes,
         the method's best placement is returned with status LIMIT_REACHED and its bound;
@@ -220,7 +289,8 @@ def solve(problem: CoverageProblem, method: str = "greedy", *, time_limit: float
     seed : int, numpy Generator or None, keyword-only
         Makes every method deterministic (HiGHS ``random_seed``, the rounding rng).
     options : dict, keyword-only, optional
-        Method-specific options, see ``METHODS[method].options``.
+        Method-specific options, see ``METHODS[method].options``; or give them as keywords
+        (``knobs``: ``solve(p, "highs", mip_rel_gap=0.01)``).
 
     Returns
     -------
@@ -235,7 +305,10 @@ def solve(problem: CoverageProblem, method: str = "greedy", *, time_limit: float
         The backend of ``method`` is not installed.
     """
     t0 = time.perf_counter()
-    _check_args(problem, method, time_limit, seed)
+    if not isinstance(problem, CoverageProblem):
+        raise InputError(f"problem: must be a CoverageProblem, got {type(problem).__name__}")
+    params = configure(method, time_limit=time_limit, seed=seed, options=options, **knobs)
+    method = method_of(method, params)
     entry = METHODS[method]
     result = _trivial(problem)
     if result is None:
@@ -243,7 +316,7 @@ def solve(problem: CoverageProblem, method: str = "greedy", *, time_limit: float
         work = problem if scale == 1.0 else \
             dataclasses.replace(problem, costs=problem.costs * scale)
         try:
-            result = entry.func(work, time_limit=time_limit, seed=seed, options=options)
+            result = entry.func(work, params)
             result = _checked_claim(work, result, method)  # exact on the scaled costs too
             if scale != 1.0:
                 result = _scaled_back(problem, result, scale)

@@ -11,11 +11,11 @@ import numpy as np
 
 from .. import _lazy
 from .._lazy import njit
-from ..errors import InputError
 from ..problem import CoverageProblem
-from .result import Placement, Status, check_options, make_placement
+from .params import GreedyParams, GreedyPruneParams, SeedGreedyParams
+from .result import Placement, Status, make_placement
 
-__all__ = ["greedy", "greedy_prune", "seed_greedy", "seed_greedy_order", "SEED_GREEDY_OPTIONS",
+__all__ = ["greedy", "greedy_prune", "seed_greedy", "seed_greedy_order",
            "seed_greedy_kernel", "greedy_order", "prune", "greedy_kernel", "prune_kernel",
            "kernel_arrays", "heap_push", "heap_pop"]
 
@@ -249,11 +249,6 @@ def prune(problem: CoverageProblem, selected: np.ndarray, order: np.ndarray) -> 
     return np.flatnonzero(mask)
 
 
-#: Options of ``seed-greedy``.
-SEED_GREEDY_OPTIONS = {"ties": "'lowest' (default: equal scores go to the lowest column "
-                               "index) or 'random' (to a random column order drawn from seed)"}
-
-
 def seed_greedy_order(problem: CoverageProblem, *, ties: str = "lowest",
                       seed=None) -> tuple[np.ndarray, int]:
     """Columns picked by the seed's greedy on ``problem`` (rows weighted by multiplicity).
@@ -286,8 +281,7 @@ def seed_greedy_order(problem: CoverageProblem, *, ties: str = "lowest",
     return np.asarray(picks, dtype=np.int64), int(n_open)
 
 
-def seed_greedy(problem: CoverageProblem, *, time_limit=None, seed=None,
-                options=None) -> Placement:
+def seed_greedy(problem: CoverageProblem, params: SeedGreedyParams | None = None) -> Placement:
     """The seed's greedy (Section III-B): greedy on the raw coverage matrix.
 
     The seed scores a column by its number of ones among the rows still to cover, in the
@@ -297,13 +291,12 @@ def seed_greedy(problem: CoverageProblem, *, time_limit=None, seed=None,
     need. Run on the merged but otherwise unreduced matrix (the exact reductions would
     change every score). Same O(nnz log n_cols) as :func:`greedy`.
 
-    Options: ``ties`` (:data:`SEED_GREEDY_OPTIONS`); ``seed`` draws the random tie order.
+    ``params`` (:class:`~lpopt.solvers.params.SeedGreedyParams`): ``ties``; its ``seed``
+    draws the random tie order.
     """
-    opts = check_options("seed-greedy", options, SEED_GREEDY_OPTIONS)
-    ties = opts.get("ties", "lowest")
-    if ties not in ("lowest", "random"):
-        raise InputError(f"seed-greedy option ties: must be 'lowest' or 'random', got {ties!r}")
-    picks, n_open = seed_greedy_order(problem, ties=ties, seed=seed)
+    p = SeedGreedyParams() if params is None else params
+    ties = p.ties
+    picks, n_open = seed_greedy_order(problem, ties=ties, seed=p.seed)
     if n_open:
         return make_placement(problem, None, Status.ERROR,
                               message=f"greedy left {n_open} rows uncovered")
@@ -311,20 +304,19 @@ def seed_greedy(problem: CoverageProblem, *, time_limit=None, seed=None,
                           info={"pick_order": picks.tolist(), "ties": ties})
 
 
-def greedy(problem: CoverageProblem, *, time_limit=None, seed=None, options=None) -> Placement:
+def greedy(problem: CoverageProblem, params: GreedyParams | None = None) -> Placement:
     """Greedy set multicover, re-sorted after every pick (seed Section III-B).
 
     Each step places the column covering the most rows still short of their need (per
     unit cost when costs differ), ties broken by the lowest index, until every row is
-    covered. ``time_limit`` and ``seed`` are accepted for a uniform interface and unused:
-    the method is deterministic and runs in O(nnz log n_cols).
+    covered. ``params`` has no options; its time limit and seed are accepted for a uniform
+    interface and unused: the method is deterministic and runs in O(nnz log n_cols).
 
     Notes
     -----
     Approximation ratio H(max column size) for weighted set cover (Chvatal 1979), also for
     multicover with binary columns (Dobson 1982).
     """
-    check_options("greedy", options, {})
     picks, n_open = greedy_order(problem)
     if n_open:
         return make_placement(problem, None, Status.ERROR,
@@ -333,10 +325,10 @@ def greedy(problem: CoverageProblem, *, time_limit=None, seed=None, options=None
                           info={"pick_order": picks.tolist()})
 
 
-def greedy_prune(problem: CoverageProblem, *, time_limit=None, seed=None,
-                 options=None) -> Placement:
-    """Greedy, then reverse delete of redundant picks, most expensive (then latest) first."""
-    check_options("greedy-prune", options, {})
+def greedy_prune(problem: CoverageProblem,
+                 params: GreedyPruneParams | None = None) -> Placement:
+    """Greedy, then reverse delete of redundant picks, most expensive (then latest) first
+    (``params`` has no options)."""
     picks, n_open = greedy_order(problem)
     if n_open:
         return make_placement(problem, None, Status.ERROR,

@@ -22,15 +22,12 @@ from .._isolate import child_command
 from ..errors import InputError
 from ..problem import CoverageProblem
 from .greedy import greedy_order
-from .lagrangian import lagrangian
 from .lp import build_highs_model, new_highs, quiet_stdout
-from .probe import prove_budget
+from .params import HighsParams
 from .result import (
     Placement,
     Status,
-    check_options,
     covers_all,
-    float_option,
     integral_costs,
     make_placement,
     proven_by_bound,
@@ -39,55 +36,18 @@ from .result import (
 
 #: imported on first use (about 0.1 s): greedy and the Lagrangian method do not need it
 highspy = _lazy.module("highspy")
-__all__ = ["highs", "build_highs_model", "HIGHS_OPTIONS", "new_highs", "quiet_stdout"]
+__all__ = ["highs", "run_mip", "start_point", "build_highs_model", "new_highs", "quiet_stdout",
+           "IPM_NNZ"]
 
 logger = logging.getLogger(__name__)
 
-#: Options :func:`highs` accepts in ``options``.
-HIGHS_OPTIONS = {
-    "write_model": "path of an .mps or .lp file to export the model to before solving",
-    "warm_start": "start from a heuristic placement: True or 'greedy' (default), "
-                  "'lagrangian' (run the Lagrangian method first, pass its placement, report "
-                  "its bound beside HiGHS's), or False",
-    "lagrangian_share": "warm_start='lagrangian': share of time_limit given to the Lagrangian "
-                        "method, in (0, 1) (default 0.2)",
-    "lagrangian_iterations": "warm_start='lagrangian' without a time limit: its subgradient "
-                             "iteration budget, an integer >= 1 (default 2000)",
-    "mip_rel_gap": "relative gap at which HiGHS stops (default 0: prove optimality)",
-    "warm_columns": "columns (0-based, of the problem solved) to start from, completed by the "
-                    "greedy rule where they leave a row short; used instead of the greedy "
-                    "warm start when that is cheaper (lpopt place --guarantee passes the "
-                    "previous round's placement)",
-    "certify_gap": "first solve to this relative gap, in (mip_rel_gap, 1) (HiGHS then prunes "
-                   "every node that cannot beat the incumbent by more than it, so the gap is "
-                   "certified far sooner than optimality), then go on to mip_rel_gap in the "
-                   "time left, from that placement (default: no first stage)",
-    "lp_algorithm": "LP solver inside the MIP (HiGHS mip_lp_solver): 'auto' (default: "
-                    "'ipm' above 300k nonzeros, where dual simplex may not finish the root "
-                    "LP of the big reduced matrices, HiGHS's own choice below), 'simplex', "
-                    "'ipm' or 'choose'",
-    "watchdog": "run HiGHS in a child process and stop it when it overruns time_limit "
-                "(HiGHS 1.16 can spend minutes past it in root cut separation on big "
-                "matrices): 'auto' (default: above 300k nonzeros, with a time limit), True "
-                "or False",
-    "probe": "warm_start='lagrangian': when the Lagrangian placement is one cost unit above "
-             "its bound (integer costs), try to prove it optimal by block-sum probing "
-             "(lpopt.solvers.probe: LPs only, for the long banded matrices where branch and "
-             "bound stalls) before HiGHS: 'auto' (default: above 300k nonzeros), True or "
-             "False",
-    "probe_block_mass": "probe: LP mass per block of columns, > 0 (default 9: about 70 m of "
-                        "the corridor)",
-    "probe_share": "probe: share of the time left after the Lagrangian method given to the "
-                   "probe, in (0, 1) (default 0.6); HiGHS gets the rest if it fails",
-}
-
 #: ``lp_algorithm='auto'`` switches the MIP's LP solver to IPM above this many nonzeros.
-_IPM_NNZ = 300_000
+IPM_NNZ = 300_000
 
 
 def _mip_lp_solver(problem: CoverageProblem, choice: str) -> str:
     if choice == "auto":
-        return "ipm" if problem.nnz > _IPM_NNZ else "choose"
+        return "ipm" if problem.nnz > IPM_NNZ else "choose"
     return choice
 
 
@@ -110,109 +70,50 @@ def _apply_common_options(h, problem: CoverageProblem, *, time_limit, seed, mip_
                    integral=integral_costs(problem))
 
 
-def highs(problem: CoverageProblem, *, time_limit=None, seed=None, options=None) -> Placement:
-    """Solve the multicover ILP with highspy, warm-started from the greedy placement.
+def highs(problem: CoverageProblem, params: HighsParams | None = None) -> Placement:
+    """Solve the multicover MIP with highspy, warm-started from the greedy placement.
 
-    ``options``: ``write_model`` (export to MPS/LP, by file suffix), ``warm_start``
-    (True or ``'greedy'``, the default; ``'lagrangian'``; False), ``lagrangian_share``
-    (default 0.2), ``lagrangian_iterations`` (default 2000), ``mip_rel_gap`` (default 0),
-    ``certify_gap`` (a first stage to that gap, then on to ``mip_rel_gap`` in the time
-    left: :data:`HIGHS_OPTIONS`).
-    ``seed`` sets HiGHS's ``random_seed``. The lower bound is HiGHS's ``mip_dual_bound``
-    (rounded up when every cost is an integer); with ``warm_start='lagrangian'`` it is the
-    larger of that and the Lagrangian bound (``info["highs_bound"]``,
-    ``info["lagrangian_bound"]``; ``info["probe_bound"]`` when block-sum probing raised
-    it), and HiGHS does not run at all when the Lagrangian bound alone, or the probe
-    (``probe``), proves the Lagrangian placement. ``watchdog`` runs HiGHS in a child
-    process that is stopped when it overruns the time limit. A placement is returned only
-    after it is checked against every row.
+    ``params`` (:class:`~lpopt.solvers.params.HighsParams`): ``write_model`` (export to
+    MPS/LP, by file suffix), ``warm_start`` (greedy, or none), ``warm_columns`` (a start of
+    the caller's), ``mip_rel_gap``, ``lp_algorithm`` (the MIP's LP solver), ``watchdog``
+    (HiGHS in a child process that is stopped when it overruns the time limit); ``seed``
+    sets HiGHS's ``random_seed``. The lower bound is HiGHS's ``mip_dual_bound`` (rounded up
+    when every cost is an integer). A placement is returned only after it is checked
+    against every row. The Lagrangian warm start, the probe and the two-gap solve are
+    stages of method ``certified`` (:mod:`lpopt.solvers.certified`).
     """
-
-    opts = check_options("highs", options, HIGHS_OPTIONS)
-    mip_rel_gap = float(opts.get("mip_rel_gap", 0.0))
-    if not (0.0 <= mip_rel_gap < 1.0):
-        raise InputError(f"options['mip_rel_gap']: must lie in [0, 1), got {mip_rel_gap}")
-    write_model = opts.get("write_model")
-    if write_model is not None and Path(write_model).suffix.lower() not in (".mps", ".lp"):
-        raise InputError(f"options['write_model']: must end in .mps or .lp, got {write_model}")
-    warm_start = opts.get("warm_start", True)
-    if isinstance(warm_start, (bool, np.bool_)):
-        warm_start = "greedy" if warm_start else False
-    if warm_start not in ("greedy", "lagrangian", False):
-        raise InputError(f"options['warm_start']: must be True, False, 'greedy' or "
-                         f"'lagrangian', got {warm_start!r}")
-    share = opts.get("lagrangian_share", 0.2)
-    if isinstance(share, bool) or not isinstance(share, (int, float, np.number)) \
-            or not (0.0 < float(share) < 1.0):
-        raise InputError(f"options['lagrangian_share']: must be a number in (0, 1), "
-                         f"got {share!r}")
-    n_iter = opts.get("lagrangian_iterations", _LAGRANGIAN_ITERATIONS)
-    if isinstance(n_iter, bool) or not isinstance(n_iter, (int, np.integer)) or n_iter < 1:
-        raise InputError(f"options['lagrangian_iterations']: must be an integer >= 1, "
-                         f"got {n_iter!r}")
-    lp_algorithm = opts.get("lp_algorithm", "auto")
-    if lp_algorithm not in ("auto", "simplex", "ipm", "choose"):
-        raise InputError(f"options['lp_algorithm']: must be 'auto', 'simplex', 'ipm' or "
-                         f"'choose', got {lp_algorithm!r}")
-    watchdog = opts.get("watchdog", "auto")
-    if not (isinstance(watchdog, (bool, np.bool_)) or watchdog == "auto"):
-        raise InputError(f"options['watchdog']: must be 'auto', True or False, "
-                         f"got {watchdog!r}")
-    probe = opts.get("probe", "auto")
-    if not (isinstance(probe, (bool, np.bool_)) or probe == "auto"):
-        raise InputError(f"options['probe']: must be 'auto', True or False, got {probe!r}")
-    probe_share = float_option(opts, "probe_share", 0.6, 0.0, 1.0, True, True)
-    probe_mass = float_option(opts, "probe_block_mass", 9.0, 0.0, math.inf, True, True)
-    certify = opts.get("certify_gap")
-    if certify is not None and (isinstance(certify, bool)
-                                or not isinstance(certify, (int, float, np.number))
-                                or not (mip_rel_gap < float(certify) < 1.0)):
-        raise InputError(f"options['certify_gap']: must be a number in (mip_rel_gap, 1) = "
-                         f"({mip_rel_gap:g}, 1), got {certify!r}")
+    p = HighsParams() if params is None else params
     t0 = time.perf_counter()
-    first_gap = mip_rel_gap if certify is None else float(certify)
-    if warm_start == "lagrangian":
-        res = _highs_after_lagrangian(problem, time_limit=time_limit, seed=seed,
-                                      mip_rel_gap=first_gap, write_model=write_model,
-                                      share=float(share), n_iter=int(n_iter), t0=t0,
-                                      lp_algorithm=lp_algorithm, watchdog=watchdog,
-                                      probe=probe, probe_share=probe_share,
-                                      probe_mass=probe_mass)
-    else:
-        info: dict = {}
-        warm = None
-        if warm_start == "greedy":
-            picks, n_open = greedy_order(problem)
-            if n_open == 0:
-                warm = picks
-                info["warm_start_objective"] = float(problem.costs[picks].sum())
-        given = _warm_columns(problem, opts.get("warm_columns"))
-        if given is not None and (warm is None or problem.costs[given].sum()
-                                  < problem.costs[warm].sum()):
-            warm = given
-            info["warm_start"] = "warm_columns"
-            info["warm_start_objective"] = float(problem.costs[given].sum())
-        res = _highs_with_retry(problem, time_limit=time_limit, seed=seed,
-                                mip_rel_gap=first_gap, warm=warm, write_model=write_model,
-                                info=info, t0=t0, lp_algorithm=lp_algorithm,
-                                watchdog=watchdog)
-    if certify is None:
-        return res
-    return _prove_after_certify(problem, res, time_limit=time_limit, seed=seed,
-                                mip_rel_gap=mip_rel_gap, t0=t0, lp_algorithm=lp_algorithm,
-                                watchdog=watchdog)
+    info, warm = start_point(problem, p)
+    return run_mip(problem, p, time_limit=p.time_limit, mip_rel_gap=p.mip_rel_gap, warm=warm,
+                   write_model=p.write_model, info=info, t0=t0)
+
+
+def start_point(problem: CoverageProblem, params: HighsParams) -> tuple[dict, np.ndarray | None]:
+    """The MIP's start (``warm_start``: greedy; ``warm_columns`` when cheaper), and the
+    ``info`` keys that say which it is."""
+    info: dict = {}
+    warm = None
+    if params.warm_start is True or params.warm_start == "greedy":
+        picks, n_open = greedy_order(problem)
+        if n_open == 0:
+            warm = picks
+            info["warm_start_objective"] = float(problem.costs[picks].sum())
+    given = _warm_columns(problem, params.warm_columns)
+    if given is not None and (warm is None or problem.costs[given].sum()
+                              < problem.costs[warm].sum()):
+        warm = given
+        info["warm_start"] = "warm_columns"
+        info["warm_start_objective"] = float(problem.costs[given].sum())
+    return info, warm
 
 
 def _warm_columns(problem: CoverageProblem, given) -> np.ndarray | None:
-    """``options['warm_columns']`` checked and completed greedily into a feasible placement
-    (None when not given, or when no completion covers every row)."""
+    """``warm_columns`` checked against the problem and completed greedily into a feasible
+    placement (None when not given, or when no completion covers every row)."""
     if given is None:
         return None
-    try:
-        cols = np.unique(np.asarray(given, dtype=np.int64).reshape(-1))
-    except (TypeError, ValueError):
-        raise InputError(f"options['warm_columns']: must be a list of column indices, "
-                         f"got {given!r:.80}") from None
+    cols = np.unique(np.asarray(given, dtype=np.int64).reshape(-1))
     if cols.size and (cols[0] < 0 or cols[-1] >= problem.n_cols):
         raise InputError(f"options['warm_columns']: column indices must lie in "
                          f"[0, {problem.n_cols}), got {cols[0]}..{cols[-1]}")
@@ -224,147 +125,15 @@ def _warm_columns(problem: CoverageProblem, given) -> np.ndarray | None:
     return np.unique(np.concatenate([cols, picks]))
 
 
-def _prove_after_certify(problem, first: Placement, *, time_limit, seed, mip_rel_gap, t0,
-                         lp_algorithm, watchdog="auto") -> Placement:
-    """``certify_gap``'s second stage: from the first stage's placement, HiGHS to
-    ``mip_rel_gap`` in the time left. The answer is the cheaper placement with the larger
-    bound; ``info["certified"]`` holds the first stage's objective, bound and time."""
-    info = dict(first.info)
-    info["certified"] = {"objective": first.objective, "lower_bound": first.lower_bound,
-                         "status": first.status.value,
-                         "time_s": round(time.perf_counter() - t0, 3)}
-    if first.status is Status.OPTIMAL or first.selected is None:
-        return dataclasses.replace(first, info=info)
-    left = None if time_limit is None else float(time_limit) - (time.perf_counter() - t0)
-    if left is not None and left <= 0.0:
-        status = Status.LIMIT_REACHED
-        return dataclasses.replace(first, status=status, info=info,
-                                   message="time limit reached after the certified stage")
-    second = _highs_with_retry(problem, time_limit=left, seed=seed, mip_rel_gap=mip_rel_gap,
-                               warm=first.selected, write_model=None, info={},
-                               t0=time.perf_counter(), lp_algorithm=lp_algorithm,
-                               watchdog=watchdog)
-    info.update({f"prove_{k}": v for k, v in second.info.items()})
-    bounds = [b for b in (first.lower_bound, second.lower_bound) if b is not None]
-    return _cheaper_of(problem, first, second, lower=max(bounds) if bounds else None,
-                       info=info, kept="kept the certified stage's placement",
-                       proven="the larger of the two stages' bounds proves the placement "
-                              "optimal")
-
-
-#: Subgradient iterations of the Lagrangian warm start when there is no time limit.
-_LAGRANGIAN_ITERATIONS = 2000
-
-
-def _highs_after_lagrangian(problem, *, time_limit, seed, mip_rel_gap, write_model, share,
-                            n_iter, t0, lp_algorithm="auto", watchdog="auto", probe="auto",
-                            probe_share=0.6, probe_mass=9.0) -> Placement:
-    """``warm_start='lagrangian'``: the Lagrangian method, then HiGHS from its placement.
-
-    The Lagrangian method runs for ``share * time_limit`` seconds (or ``n_iter``
-    subgradient iterations without a time limit). When its bound proves its placement (or
-    meets ``mip_rel_gap``) HiGHS does not run. Otherwise HiGHS starts from that placement
-    with the time left, and the answer carries the larger of the two certified bounds.
-    """
-    # Inside the exact path the Lagrangian's main job is the bound: most of its share goes
-    # to the LP dual (IPM), the subgradient and the heuristics start from it.
-    lag_opts = {"mip_rel_gap": mip_rel_gap, "lp_share": 0.8}
-    if time_limit is None:
-        lag_opts.update(max_iterations=n_iter, max_stall_restarts=1)
-        lag_time = None
-    else:
-        lag_time = share * float(time_limit)
-    lag = lagrangian(problem, time_limit=lag_time, seed=seed, options=lag_opts)
-    lag_s = time.perf_counter() - t0
-    info = {"warm_start": "lagrangian", "lagrangian_bound": lag.lower_bound,
-            "lagrangian_objective": lag.objective, "lagrangian_s": lag_s,
-            "lagrangian_iterations": lag.info.get("iterations"), "highs_bound": None}
-    if lag.objective is not None:
-        info["warm_start_objective"] = lag.objective
-    lag_bound = lag.lower_bound
-    if lag.selected is not None and lag_bound is not None:
-        if proven_by_bound(problem, lag.objective, lag_bound):
-            info["highs_skipped"] = True
-            return make_placement(problem, lag.selected, Status.OPTIMAL, lower_bound=lag_bound,
-                                  message="the Lagrangian bound proves the placement optimal",
-                                  info=info)
-        if mip_rel_gap > 0.0 and lag.gap is not None and lag.gap <= mip_rel_gap:
-            info["highs_skipped"] = True
-            return make_placement(problem, lag.selected, Status.FEASIBLE, lower_bound=lag_bound,
-                                  message="the Lagrangian bound meets the gap tolerance",
-                                  info=info)
-    left = None if time_limit is None else float(time_limit) - (time.perf_counter() - t0)
-    if lag.selected is not None and lag_bound is not None and (left is None or left > 0) \
-            and _probe_wanted(problem, lag.objective, lag_bound, probe):
-        pr = prove_budget(problem, lag.objective - 1.0, block_mass=probe_mass,
-                          time_limit=None if left is None else probe_share * left)
-        info["probe"] = pr.summary()
-        if pr.proven:
-            info["highs_skipped"] = True
-            return make_placement(problem, lag.selected, Status.OPTIMAL,
-                                  lower_bound=pr.lower_bound, info=info,
-                                  message="block-sum probing proves the Lagrangian "
-                                          "placement optimal")
-        if pr.lower_bound is not None and pr.lower_bound > lag_bound:
-            # the LP under the block rows: valid, and reported beside the Lagrangian bound
-            lag_bound = pr.lower_bound
-            info["probe_bound"] = lag_bound
-        left = None if time_limit is None else float(time_limit) - (time.perf_counter() - t0)
-    if left is not None and left <= 0.0:
-        info["highs_skipped"] = True
-        status = Status.LIMIT_REACHED if lag.selected is not None else lag.status
-        return make_placement(problem, lag.selected, status, lower_bound=lag_bound,
-                              message="time limit reached in the Lagrangian warm start",
-                              info=info)
-    res = _highs_with_retry(problem, time_limit=left, seed=seed, mip_rel_gap=mip_rel_gap,
-                            warm=lag.selected, write_model=write_model, info=dict(info),
-                            t0=time.perf_counter(), lp_algorithm=lp_algorithm,
-                            watchdog=watchdog)
-    out_info = dict(res.info)
-    out_info["highs_bound"] = res.lower_bound
-    bounds = [b for b in (lag_bound, res.lower_bound) if b is not None]
-    lower = max(bounds) if bounds else None
-    if res.status in (Status.INFEASIBLE, Status.ERROR) and res.selected is None \
-            and lag.selected is None:
-        return dataclasses.replace(res, info=out_info)
-    # The cheaper of HiGHS's placement and the Lagrangian one (HiGHS keeps the start, but
-    # a limit or a dropped point must never lose it).
-    return _cheaper_of(problem, lag, res, lower=lower, info=out_info,
-                       kept="kept the Lagrangian placement",
-                       proven="the larger of the Lagrangian and HiGHS bounds proves the "
-                              "placement optimal")
-
-
-def _probe_wanted(problem: CoverageProblem, objective: float, bound: float, probe) -> bool:
-    """Probe when every cost is an integer and one unit separates the placement from the
-    bound (``'auto'``: and the matrix is big enough that branch and bound stalls)."""
-    if probe is False or not integral_costs(problem):
-        return False
-    if probe == "auto":
-        return problem.nnz > _IPM_NNZ and objective - math.ceil(bound - 1e-6) <= 1.0 + 1e-9
-    return True
-
-
-def _cheaper_of(problem, first: Placement, second: Placement, *, lower, info, kept: str,
-                proven: str) -> Placement:
-    """The cheaper placement of two solves of ``problem`` (``second`` started from
-    ``first``), with the bound ``lower``: ``second``'s answer unless ``first`` is cheaper or
-    ``second`` has none (then ``first``'s, FEASIBLE or ``second``'s LIMIT_REACHED, message
-    ``kept`` added); OPTIMAL whenever ``lower`` proves it (message ``proven``)."""
-    selected, status, message = second.selected, second.status, second.message
-    if first.selected is not None and (selected is None
-                                       or first.objective < second.objective - 1e-9):
-        selected = first.selected
-        if status in (Status.OPTIMAL, Status.FEASIBLE, Status.ERROR, Status.INFEASIBLE):
-            status = Status.FEASIBLE
-        message = (message + "; " if message else "") + kept
-    if selected is not None and lower is not None and proven_by_bound(
-            problem, float(problem.costs[np.asarray(selected, dtype=np.int64)].sum()), lower):
-        if status is not Status.OPTIMAL:
-            message = proven
-        status = Status.OPTIMAL
-    return make_placement(problem, selected, status, lower_bound=lower, message=message,
-                          info=info)
+def run_mip(problem: CoverageProblem, params: HighsParams, *, time_limit, mip_rel_gap, warm,
+            write_model, info: dict, t0: float) -> Placement:
+    """One HiGHS solve of the MIP to ``mip_rel_gap`` within ``time_limit`` (from ``t0``),
+    started from ``warm``, with ``params``' seed, LP solver and watchdog; a start that
+    HiGHS answers inconsistently is solved again cold in the time left."""
+    return _highs_with_retry(problem, time_limit=time_limit, seed=params.seed,
+                             mip_rel_gap=mip_rel_gap, warm=warm, write_model=write_model,
+                             info=info, t0=t0, lp_algorithm=params.lp_algorithm,
+                             watchdog=params.watchdog)
 
 
 def _highs_with_retry(problem, *, time_limit, seed, mip_rel_gap, warm, write_model, info,
@@ -452,7 +221,7 @@ def outcome_of(h) -> MipOutcome:
 #: ``watchdog='auto'`` runs HiGHS in a child process above this many nonzeros (where its
 #: root node can outrun the time limit; below it the child's start, about 0.5 s, would
 #: be most of a solve).
-_WATCHDOG_NNZ = _IPM_NNZ
+_WATCHDOG_NNZ = IPM_NNZ
 
 
 def _watched(problem: CoverageProblem, time_limit, watchdog) -> bool:

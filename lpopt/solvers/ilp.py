@@ -8,13 +8,13 @@ import warnings
 
 import numpy as np
 
-from ..errors import InputError, SolverUnavailableError
+from ..errors import SolverUnavailableError
 from ..problem import CoverageProblem
 from .highs import new_highs, quiet_stdout
+from .params import IlpParams
 from .result import (
     Placement,
     Status,
-    check_options,
     covers_all,
     integral_costs,
     make_placement,
@@ -22,25 +22,19 @@ from .result import (
     seed_to_int,
 )
 
-__all__ = ["ilp", "ILP_OPTIONS"]
+__all__ = ["ilp"]
 
 logger = logging.getLogger(__name__)
 
-#: Options :func:`ilp` accepts in ``options``.
-ILP_OPTIONS = {
-    "mip_rel_gap": "relative gap at which HiGHS stops (default 0: prove optimality)",
-    "verbose": "let cvxpy and HiGHS log to the console (stderr)",
-}
-
-
-def ilp(problem: CoverageProblem, *, time_limit=None, seed=None, options=None) -> Placement:
+def ilp(problem: CoverageProblem, params: IlpParams | None = None) -> Placement:
     """min c.a s.t. A a >= need, a Boolean: a cvxpy model solved by HiGHS.
 
     HiGHS runs with ``mip_rel_gap = 0`` (and an absolute gap just below 1 when all costs
     are integers), so OPTIMAL is a proof. The lower bound is HiGHS's ``mip_dual_bound``
     read from ``solver_stats.extra_stats``. cvxpy can report values after a time limit
     even without an incumbent; every returned placement is checked against every row and
-    dropped if it fails.
+    dropped if it fails. ``params`` (:class:`~lpopt.solvers.params.IlpParams`):
+    ``mip_rel_gap``, ``verbose``, the time limit and HiGHS's seed.
     """
     try:
         import cvxpy as cp  # about 1 s to import: only when this method runs
@@ -48,10 +42,8 @@ def ilp(problem: CoverageProblem, *, time_limit=None, seed=None, options=None) -
         raise SolverUnavailableError("cvxpy is not installed: pip install cvxpy") from exc
     if "HIGHS" not in cp.installed_solvers():
         raise SolverUnavailableError("cvxpy cannot find HiGHS: pip install highspy")
-    opts = check_options("ilp", options, ILP_OPTIONS)
-    mip_rel_gap = float(opts.get("mip_rel_gap", 0.0))
-    if not (0.0 <= mip_rel_gap < 1.0):
-        raise InputError(f"options['mip_rel_gap']: must lie in [0, 1), got {mip_rel_gap}")
+    p = IlpParams() if params is None else params
+    mip_rel_gap, time_limit = p.mip_rel_gap, p.time_limit
     new_highs()  # HiGHS prints its banner on stdout once per process: swallow it here
 
     a = cp.Variable(problem.n_cols, boolean=True)
@@ -61,18 +53,18 @@ def ilp(problem: CoverageProblem, *, time_limit=None, seed=None, options=None) -
     solver_opts = {
         "mip_rel_gap": mip_rel_gap,
         "mip_abs_gap": 1.0 - 1e-6 if integral_costs(problem) else 1e-9,
-        "output_flag": bool(opts.get("verbose", False)),
+        "output_flag": p.verbose,
     }
     if time_limit is not None:
         solver_opts["time_limit"] = float(time_limit)
-    s = seed_to_int(seed)
+    s = seed_to_int(p.seed)
     if s is not None:
         solver_opts["random_seed"] = s
     with quiet_stdout(), warnings.catch_warnings():
         # cvxpy warns "may be inaccurate" on a time limit; the status already says so.
         warnings.simplefilter("ignore", UserWarning)
         try:
-            model.solve(solver=cp.HIGHS, verbose=bool(opts.get("verbose", False)),
+            model.solve(solver=cp.HIGHS, verbose=p.verbose,
                         **solver_opts)
         except cp.error.SolverError as exc:
             return make_placement(problem, None, Status.ERROR,

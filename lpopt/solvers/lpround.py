@@ -8,15 +8,14 @@ import time
 import numpy as np
 
 from .. import _lazy
-from ..errors import InputError
 from ..problem import CoverageProblem
 from .greedy import greedy_order, prune
 from .highs import build_highs_model, new_highs
 from .lagrangian import lagrangian_bound
+from .params import LpRoundParams
 from .result import (
     Placement,
     Status,
-    check_options,
     covers_all,
     make_placement,
     proven_by_bound,
@@ -24,17 +23,9 @@ from .result import (
 
 #: imported on first use (about 0.1 s): greedy and the Lagrangian method do not need it
 highspy = _lazy.module("highspy")
-__all__ = ["lp_round", "LPROUND_OPTIONS", "LP_ALGORITHMS", "threshold_for"]
+__all__ = ["lp_round", "LP_ALGORITHMS", "threshold_for"]
 
 logger = logging.getLogger(__name__)
-
-#: Options :func:`lp_round` accepts in ``options``.
-LPROUND_OPTIONS = {
-    "rounds": "number of randomised roundings (default 96)",
-    "lp_algorithm": "HiGHS LP algorithm: 'simplex' (default), 'ipm' (interior point) or "
-                    "'pdlp' (first-order; its bound is re-certified from the "
-                    "duals)",
-}
 
 #: ``lp_algorithm`` values and HiGHS's ``solver`` option for each.
 LP_ALGORITHMS = {"simplex": "simplex", "ipm": "ipm", "pdlp": "pdlp"}
@@ -58,8 +49,7 @@ def threshold_for(problem: CoverageProblem) -> float:
     return 1.0 / float(np.max(problem.row_sizes[live] - problem.need[live] + 1))
 
 
-def lp_round(problem: CoverageProblem, *, time_limit=None, seed=None,
-             options=None) -> Placement:
+def lp_round(problem: CoverageProblem, params: LpRoundParams | None = None) -> Placement:
     """Round the LP relaxation in several ways, repair, prune, keep the cheapest.
 
     Candidates: (1) threshold rounding at :func:`threshold_for` (feasible by construction);
@@ -67,17 +57,13 @@ def lp_round(problem: CoverageProblem, *, time_limit=None, seed=None,
     roundings (take column j with probability x_j, or s x_j with s ~ U(0.2, 1) every other
     round; seeded) completed by greedy. Each is
     pruned by reverse delete (most expensive, then lowest LP value, first). The LP value is
-    the reported lower bound; the answer is OPTIMAL when it meets that bound.
+    the reported lower bound; the answer is OPTIMAL when it meets that bound. ``params``
+    (:class:`~lpopt.solvers.params.LpRoundParams`): ``rounds``, ``lp_algorithm``, the time
+    limit of the LP and the seed of the roundings.
     """
-    opts = check_options("lp-round", options, LPROUND_OPTIONS)
-    rounds = opts.get("rounds", 96)
-    if isinstance(rounds, bool) or not isinstance(rounds, (int, np.integer)) or rounds < 0:
-        raise InputError(f"options['rounds']: must be an integer >= 0, got {rounds!r}")
-    algorithm = opts.get("lp_algorithm", "simplex")
-    if not isinstance(algorithm, str) or algorithm not in LP_ALGORITHMS:
-        raise InputError(f"options['lp_algorithm']: must be one of "
-                         f"{', '.join(LP_ALGORITHMS)}, got {algorithm!r}")
-    rng = np.random.default_rng(seed)
+    p = LpRoundParams() if params is None else params
+    rounds, algorithm, time_limit = p.rounds, p.lp_algorithm, p.time_limit
+    rng = np.random.default_rng(p.seed)
     t0 = time.perf_counter()
 
     h = new_highs()

@@ -16,7 +16,7 @@ from ..errors import InputError
 from ..problem import CoverageProblem
 
 __all__ = ["Status", "Placement", "make_placement", "relative_gap", "covers_all", "seed_to_int",
-           "integral_costs", "proven_by_bound", "check_options", "int_option", "float_option"]
+           "integral_costs", "proven_by_bound"]
 
 
 class Status(str, enum.Enum):
@@ -208,41 +208,3 @@ def seed_to_int(seed) -> int | None:
     if isinstance(seed, np.random.Generator):
         return int(seed.integers(0, 2**31 - 1))
     return int(seed) % (2**31 - 1)
-
-
-def check_options(method: str, options, allowed: dict[str, str]) -> dict:
-    """Validate an ``options`` mapping against the names a method accepts."""
-    if options is None:
-        return {}
-    if not isinstance(options, dict):
-        raise InputError(f"options: must be a dict, got {type(options).__name__}")
-    unknown = sorted(set(options) - set(allowed))
-    if unknown:
-        known = ", ".join(sorted(allowed)) or "none"
-        raise InputError(f"options: method {method!r} has no option {unknown[0]!r} "
-                         f"(its options: {known})")
-    return dict(options)
-
-
-def int_option(opts: dict, name: str, default, lo: int, allow_none: bool = False):
-    """``opts[name]`` (or ``default``) checked to be an integer >= ``lo``; None passes when
-    ``allow_none`` or the default is None."""
-    v = opts.get(name, default)
-    if v is None and (allow_none or default is None):
-        return None
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
-        raise InputError(f"options['{name}']: must be an integer >= {lo}, got {v!r}")
-    return int(v)
-
-
-def float_option(opts: dict, name: str, default, lo: float, hi: float, lo_open: bool,
-                 hi_open: bool) -> float:
-    """``opts[name]`` (or ``default``) checked to be a finite number in the interval from
-    ``lo`` to ``hi`` (each end open or closed)."""
-    v = opts.get(name, default)
-    ok = isinstance(v, (int, float, np.number)) and not isinstance(v, bool) and \
-        math.isfinite(v) and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
-    if not ok:
-        interval = f"{'(' if lo_open else '['}{lo}, {hi}{')' if hi_open else ']'}"
-        raise InputError(f"options['{name}']: must lie in {interval}, got {v!r}")
-    return float(v)
