@@ -220,79 +220,69 @@ def _safe_bound(problem: CoverageProblem, blk, costs, y, *, budget, lo, hi) -> f
     return float(value)
 
 
-def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
-                 block_mass: float = 9.0, workers: int | None = None,
-                 max_sweeps: int = 3) -> ProbeResult:
-    """Try to prove that no placement of ``problem`` costs ``budget`` or less.
+class _Proof:
+    """One run of :func:`prove_budget`: the clock, the block bounds the workers share (under
+    ``lock``), the counters and the LP bound so far."""
 
-    ``time_limit`` bounds the whole proof (seconds); there is one block of equal length per
-    ``block_mass`` units of the LP solution's mass (9 fits the corridor: about 70 m of it per
-    block); ``workers`` LPs run at a time (default: 2, or 1 on one core), for at most
-    ``max_sweeps`` sweeps. The answer never claims a proof it does not have: see
-    :class:`ProbeResult`.
-    """
-    if workers is None:
-        workers = min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-                      else (os.cpu_count() or 1))
-    t0 = time.perf_counter()
-    deadline = None if time_limit is None else t0 + float(time_limit)
-    integral = integral_costs(problem)
-    next_cost = math.floor(budget) + 1.0 if integral else float(budget)
+    def __init__(self, problem: CoverageProblem, budget: float, time_limit):
+        self.problem, self.budget = problem, budget
+        self.t0 = time.perf_counter()
+        self.deadline = None if time_limit is None else self.t0 + float(time_limit)
+        self.next_cost = math.floor(budget) + 1.0 if integral_costs(problem) \
+            else float(budget)
+        self.lock = threading.Lock()
+        self.stats = {"probes": 0, "tightened": 0, "proof": None, "stop": None,
+                      "infeasible": None}
+        self.model = self.lo = self.hi = self.best = None
 
-    def left():
-        return None if deadline is None else deadline - time.perf_counter()
+    def left(self):
+        return None if self.deadline is None else self.deadline - time.perf_counter()
 
-    def result(proven, bound, msg, model=None, probes=0, tightened=0):
+    def exceeds(self, value: float) -> bool:
+        return value > self.budget + _ROUND_EPS * max(1.0, abs(self.budget))
+
+    def result(self, proven, bound, msg, model=None, probes=0, tightened=0) -> ProbeResult:
         blocks = [] if model is None else [(int(k), float(model.lo[k]), float(model.hi[k]))
                                            for k in range(model.n_blocks)]
-        return ProbeResult(proven=proven, budget=float(budget), lower_bound=bound,
+        return ProbeResult(proven=proven, budget=float(self.budget), lower_bound=bound,
                            probes=probes, tightened=tightened,
                            lps=0 if model is None else model.lps,
                            n_blocks=0 if model is None else model.n_blocks,
-                           seconds=time.perf_counter() - t0, message=msg, blocks=blocks)
+                           seconds=time.perf_counter() - self.t0, message=msg, blocks=blocks)
 
-    if problem.n_rows == 0:
-        return result(budget < 0, 0.0 if budget >= 0 else next_cost,
-                      "no rows: the empty placement costs 0")
+    def start(self, lp, block_mass: float) -> None:
+        """The first model, its blocks cut by the LP solution's mass, and the shared rows."""
+        self.best = lp.bound
+        blk = _blocks(band_order(self.problem), round(float(lp.x.sum()) / block_mass))
+        self.model = _Model(self.problem, blk, self.budget)
+        self.model.lps = 1
+        self.lo, self.hi = self.model.lo.copy(), self.model.hi.copy()
 
-    def exceeds(value: float) -> bool:
-        return value > budget + _ROUND_EPS * max(1.0, abs(budget))
+    def done(self, proven: bool, msg: str) -> ProbeResult:
+        model = self.model
+        model.lo[:], model.hi[:] = self.lo, self.hi
+        return self.result(proven, self.next_cost if proven else self.best, msg, model,
+                           self.stats["probes"], self.stats["tightened"])
 
-    # the LP relaxation, with its certified bound; its mass sets the number of blocks
-    lp = lp_relaxation(problem, "ipm", time_limit=left())
-    if lp.x is None or lp.bound is None:
-        return result(False, None, f"the LP relaxation did not finish ({lp.status})")
-    if exceeds(lp.bound):
-        return result(True, next_cost, "the LP bound alone exceeds the budget")
-    best = lp.bound
-    model = _Model(problem, _blocks(band_order(problem), round(float(lp.x.sum()) / block_mass)),
-                   budget)
-    model.lps = 1
-    K = model.n_blocks
-    lo, hi = model.lo.copy(), model.hi.copy()  # the shared block bounds
-    lock = threading.Lock()
-    stats = {"probes": 0, "tightened": 0, "proof": None, "stop": None, "infeasible": None}
-    n_workers = max(1, min(int(workers), K))
-    models = [model] + [_Model(problem, model.blk, budget) for _ in range(n_workers - 1)]
-
-    def sync(m: _Model) -> None:
-        with lock:
-            for k in np.flatnonzero((m.lo != lo) | (m.hi != hi)):
-                m.lo[k], m.hi[k] = lo[k], hi[k]
+    def sync(self, m: _Model) -> None:
+        with self.lock:
+            for k in np.flatnonzero((m.lo != self.lo) | (m.hi != self.hi)):
+                m.lo[k], m.hi[k] = self.lo[k], self.hi[k]
                 m.set_block(int(k))
 
-    def probe(m: _Model, k: int, sense: int) -> bool:
+    def probe(self, m: _Model, k: int, sense: int) -> bool:
         """min (sense 1) or max (-1) of S_k within the budget, on model ``m``; the shared
         bound tightened. False when the search is over (a proof, or out of time)."""
-        rem = left()
+        stats, lo, hi = self.stats, self.lo, self.hi
+        rem = self.left()
         if rem is not None and rem <= 0:
             stats["stop"] = "time limit reached"
             return False
-        sync(m)
-        c = np.zeros(problem.n_cols)
-        c[model.blk == k] = sense
+        self.sync(m)
+        c = np.zeros(self.problem.n_cols)
+        c[self.model.blk == k] = sense
         status, v, _ = m.solve(c, True, rem)
-        with lock:
+        with self.lock:
             stats["probes"] += 1
             if stats["proof"] or stats["stop"] or stats["infeasible"] is not None:
                 return False
@@ -321,60 +311,99 @@ def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
                 return False
         return True
 
-    def worker(w: int, seq) -> None:
+    def worker(self, m: _Model, seq) -> None:
         for k in seq:
             for sense in (1, -1):
-                if not probe(models[w], int(k), sense):
+                if not self.probe(m, int(k), sense):
                     # a proof, an infeasible probe or the clock: the others stop after their
                     # current LP (HiGHS's IPM does not poll cancelSolve)
                     return
 
-    def done(proven, msg):
-        model.lo[:], model.hi[:] = lo, hi
-        return result(proven, next_cost if proven else best, msg, model, stats["probes"],
-                      stats["tightened"])
-
-    # From both ends of the band inwards: where the band ends its rows are rigid, and a
-    # block fixed there narrows its neighbour's range within the budget. With two workers
-    # each end has its own LP (HiGHS releases the GIL); each reads the other's rows first.
-    ends = list(range(K)), list(range(K - 1, -1, -1))
-    if n_workers == 1:
-        seqs = [list(dict.fromkeys(k for pair in zip(*ends) for k in pair))]
-    else:
-        half = (K + 1) // 2
-        seqs = [ends[0][:half], ends[1][:K - half]]
-    for _ in range(max_sweeps):
+    def sweep(self, models: list, seqs: list) -> ProbeResult | None:
+        """Every block probed once (one sequence per worker), then the LP under the block
+        rows: the answer when the sweep ends the search, else None."""
+        stats, model = self.stats, self.model
         before = stats["tightened"]
-        threads = [threading.Thread(target=worker, args=(w, seqs[w]), daemon=True)
-                   for w in range(1, n_workers)]
+        threads = [threading.Thread(target=self.worker, args=(models[w], seqs[w]),
+                                    daemon=True) for w in range(1, len(models))]
         for t in threads:
             t.start()
-        worker(0, seqs[0])
+        self.worker(models[0], seqs[0])
         for t in threads:
             t.join()
         if stats["proof"]:
-            return done(True, stats["proof"])
+            return self.done(True, stats["proof"])
         if stats["stop"]:
-            return done(False, stats["stop"])
-        sync(model)
-        status, v, _ = model.solve(model.costs, False, left(), ray=True)
+            return self.done(False, stats["stop"])
+        self.sync(model)
+        status, v, _ = model.solve(model.costs, False, self.left(), ray=True)
         if status == "certified":
-            return done(True, "no fractional placement obeys the block rows (dual ray "
-                        "checked)")
+            return self.done(True, "no fractional placement obeys the block rows (dual ray "
+                             "checked)")
         if status != "ok":
-            return done(False, {"stopped": "time limit reached",
-                                "no duals": "the LP under the block rows ended without duals"}
-                        .get(status, "HiGHS finds the block rows infeasible, without a "
-                             "checked ray"))
-        best = max(best, v)
+            return self.done(False, {"stopped": "time limit reached",
+                                     "no duals": "the LP under the block rows ended without "
+                                                 "duals"}
+                             .get(status, "HiGHS finds the block rows infeasible, without a "
+                                  "checked ray"))
+        self.best = max(self.best, v)
         logger.info("probe: %d bounds moved in %d probes, LP under the block rows %.4f "
-                    "(budget %g)", stats["tightened"], stats["probes"], v, budget)
-        if exceeds(v):
-            return done(True, f"the LP under the block rows exceeds the budget "
-                        f"({v:.4f} > {budget:g})")
+                    "(budget %g)", stats["tightened"], stats["probes"], v, self.budget)
+        if self.exceeds(v):
+            return self.done(True, f"the LP under the block rows exceeds the budget "
+                             f"({v:.4f} > {self.budget:g})")
         if stats["infeasible"] is not None:
-            return done(False, "HiGHS finds a probe infeasible, but the LP under the block "
-                        "rows does not exceed the budget")
+            return self.done(False, "HiGHS finds a probe infeasible, but the LP under the "
+                             "block rows does not exceed the budget")
         if stats["tightened"] == before:
-            return done(False, "no block sum left to tighten")
-    return done(False, f"no proof after {max_sweeps} sweeps")
+            return self.done(False, "no block sum left to tighten")
+        return None
+
+
+def _sequences(n_blocks: int, n_workers: int) -> list[list[int]]:
+    """The blocks each worker probes, from both ends of the band inwards: where the band
+    ends its rows are rigid, and a block fixed there narrows its neighbour's range within
+    the budget. With two workers each end has its own LP (HiGHS releases the GIL); each
+    reads the other's rows first."""
+    ends = list(range(n_blocks)), list(range(n_blocks - 1, -1, -1))
+    if n_workers == 1:
+        return [list(dict.fromkeys(k for pair in zip(*ends) for k in pair))]
+    half = (n_blocks + 1) // 2
+    return [ends[0][:half], ends[1][:n_blocks - half]]
+
+
+def prove_budget(problem: CoverageProblem, budget: float, *, time_limit=None,
+                 block_mass: float = 9.0, workers: int | None = None,
+                 max_sweeps: int = 3) -> ProbeResult:
+    """Try to prove that no placement of ``problem`` costs ``budget`` or less.
+
+    ``time_limit`` bounds the whole proof (seconds); there is one block of equal length per
+    ``block_mass`` units of the LP solution's mass (9 fits the corridor: about 70 m of it per
+    block); ``workers`` LPs run at a time (default: 2, or 1 on one core), for at most
+    ``max_sweeps`` sweeps. The answer never claims a proof it does not have: see
+    :class:`ProbeResult`.
+    """
+    if workers is None:
+        workers = min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                      else (os.cpu_count() or 1))
+    proof = _Proof(problem, budget, time_limit)
+    if problem.n_rows == 0:
+        return proof.result(budget < 0, 0.0 if budget >= 0 else proof.next_cost,
+                            "no rows: the empty placement costs 0")
+    # the LP relaxation, with its certified bound; its mass sets the number of blocks
+    lp = lp_relaxation(problem, "ipm", time_limit=proof.left())
+    if lp.x is None or lp.bound is None:
+        return proof.result(False, None, f"the LP relaxation did not finish ({lp.status})")
+    if proof.exceeds(lp.bound):
+        return proof.result(True, proof.next_cost, "the LP bound alone exceeds the budget")
+    proof.start(lp, block_mass)
+    n_blocks = proof.model.n_blocks
+    n_workers = max(1, min(int(workers), n_blocks))
+    models = [proof.model] + [_Model(problem, proof.model.blk, budget)
+                              for _ in range(n_workers - 1)]
+    seqs = _sequences(n_blocks, n_workers)
+    for _ in range(max_sweeps):
+        answer = proof.sweep(models, seqs)
+        if answer is not None:
+            return answer
+    return proof.done(False, f"no proof after {max_sweeps} sweeps")
