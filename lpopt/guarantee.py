@@ -26,6 +26,7 @@ therefore has :func:`paths_for_guarantee` ``(EPS, 1 - alpha_r)`` paths, the smal
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import math
 import time
@@ -473,6 +474,51 @@ def place_with_guarantee(scenario: Scenario, cov: CoverageResult, *, eps: float,
     that problem, warm-started from the placement, ``info["union"]``), so its gap says what
     keeping the earlier markers cost; its status is OPTIMAL only when that bound proves it.
     """
+    cover_n, confidence = _checked_arguments(scenario, eps, confidence, cover_n, max_rounds,
+                                             strategy)
+    t0 = time.perf_counter()
+    alpha = 1.0 - confidence
+    cand = np.asarray(cov.candidates)
+    if env is not None and not np.array_equal(np.asarray(env.candidates), cand):
+        raise InputError("place_with_guarantee: env and cov have other candidates")
+    place = functools.partial(solve, cover_n=cover_n, method=method, time_limit=time_limit,
+                              seed=seed, options=options)
+    rounds: list[GuaranteeRound] = []
+    current, previous, added, certified = cov, None, 0, False
+    for r in range(1, max_rounds + 1):
+        ts = time.perf_counter()
+        if previous is not None and strategy == "augment":
+            keep = previous if fixed is None else np.union1d(previous, np.asarray(fixed))
+            outcome = place(current, fixed=keep)
+        else:
+            outcome = place(current, fixed=fixed, initial=previous)
+        done, check = _checked_round(scenario, current, outcome, previous, r,
+                                     level=alpha / 2 ** r, eps=eps, seed=seed,
+                                     confidence=confidence, solve_s=time.perf_counter() - ts,
+                                     show_progress=show_progress)
+        rounds.append(done)
+        if check is None:  # no placement: the procedure ends with that round's status
+            break
+        if check.n_violating == 0:
+            certified = True
+            break
+        if r == max_rounds:
+            break
+        tg = time.perf_counter()
+        current, bad = _with_violating_paths(current, check, cand, workers, show_progress)
+        added += len(bad)
+        rounds[-1] = dataclasses.replace(rounds[-1], added=tuple(int(i) for i in bad),
+                                         clauses_s=time.perf_counter() - tg)
+        previous = np.asarray(outcome.placement.selected, dtype=np.int64)
+    outcome = _with_union_bound(outcome, current, rounds, strategy, place, fixed=fixed)
+    return GuaranteeResult(outcome, certified, float(eps), confidence, tuple(rounds),
+                           cov.n_trajectories, int(scenario.trajectories.seed), added,
+                           time.perf_counter() - t0, current, strategy)
+
+
+def _checked_arguments(scenario, eps, confidence, cover_n, max_rounds, strategy):
+    """:func:`place_with_guarantee`'s arguments checked before any work: the cover factor
+    and the confidence as numbers."""
     if strategy not in ("augment", "resolve"):
         raise InputError(f"strategy: must be 'augment' or 'resolve', got {strategy!r}")
     if isinstance(max_rounds, bool) or not isinstance(max_rounds, int) or max_rounds < 1:
@@ -482,89 +528,60 @@ def place_with_guarantee(scenario: Scenario, cov: CoverageResult, *, eps: float,
     paths_for_guarantee(eps, confidence)  # validates eps
     if scenario.trajectories.kind == "csv":
         fresh_scenario(scenario, 1, 0)  # the clear error
-    t0 = time.perf_counter()
-    alpha = 1.0 - confidence
-    cand = np.asarray(cov.candidates)
-    if env is not None and not np.array_equal(np.asarray(env.candidates), cand):
-        raise InputError("place_with_guarantee: env and cov have other candidates")
-    rounds: list[GuaranteeRound] = []
-    current = cov
-    previous = None
-    added = 0
-    outcome = None
-    for r in range(1, max_rounds + 1):
-        ts = time.perf_counter()
-        if previous is not None and strategy == "augment":
-            keep = previous if fixed is None else np.union1d(previous, np.asarray(fixed))
-            outcome = solve(current, cover_n=cover_n, method=method, time_limit=time_limit,
-                            seed=seed, options=options, fixed=keep)
-        else:
-            outcome = solve(current, cover_n=cover_n, method=method, time_limit=time_limit,
-                            seed=seed, options=options, fixed=fixed, initial=previous)
-        solve_s = time.perf_counter() - ts
-        pl = outcome.placement
-        n_markers = 0 if pl.selected is None else int(len(pl.selected))
-        n_prev = 0 if previous is None else int(len(previous))
-        status = pl.status.name if hasattr(pl.status, "name") else str(pl.status)
-        if pl.selected is None:
-            rounds.append(GuaranteeRound(r, current.n_trajectories, current.n_clauses, status,
-                                         0, -n_prev, pl.objective, pl.lower_bound, -1, 0,
-                                         alpha / 2 ** r, -1, 1.0, solve_s, 0.0))
-            break
-        n_check = paths_for_guarantee(eps, 1.0 - alpha / 2 ** r)
-        check_seed = fresh_seed(scenario, seed, r)
-        tc = time.perf_counter()
-        check = check_fresh_paths(scenario, _landmarks(current, outcome), n_paths=n_check,
-                                  seed=check_seed, confidence=confidence,
-                                  show_progress=show_progress)
-        check_s = time.perf_counter() - tc
-        now = np.asarray(pl.selected, dtype=np.int64)
-        before = np.zeros(0, np.int64) if previous is None else previous
-        rounds.append(GuaranteeRound(
-            r, current.n_trajectories, current.n_clauses, status, n_markers,
-            n_markers - n_prev if previous is not None else n_markers, pl.objective,
-            pl.lower_bound, check_seed, check.n_paths, alpha / 2 ** r, check.n_violating,
-            check.upper_bound, solve_s, check_s,
-            new_markers=tuple(int(i) for i in np.setdiff1d(now, before)),
-            dropped_markers=tuple(int(i) for i in np.setdiff1d(before, now))))
-        log.info("guarantee round %d: %d markers (%s) on %d paths; check batch of %d paths "
-                 "(seed %d): %d violating", r, n_markers, status, current.n_trajectories,
-                 check.n_paths, check_seed, check.n_violating)
-        if check.n_violating == 0:
-            outcome = _with_union_bound(outcome, current, rounds, strategy, solve,
-                                        cover_n=cover_n, method=method,
-                                        time_limit=time_limit, seed=seed, options=options,
-                                        fixed=fixed)
-            return GuaranteeResult(outcome, True, float(eps), confidence, tuple(rounds),
-                                   cov.n_trajectories, int(scenario.trajectories.seed), added,
-                                   time.perf_counter() - t0, current, strategy)
-        if r == max_rounds:
-            break
-        tg = time.perf_counter()
-        bad = [v["trajectory"] for v in check.result.violations()]
-        fenv = build_environment(check.scenario)
-        if not np.array_equal(np.asarray(fenv.candidates), cand):
-            raise InputError("place_with_guarantee: the fresh batch's candidates differ from "
-                             "the sample's (the candidates must not depend on the paths)")
-        sub = dataclasses.replace(fenv, trajectories=tuple(fenv.trajectories[i] for i in bad))
-        extra = build_coverage(check.scenario, env=sub, workers=workers,
-                               show_progress=show_progress)
-        current = merge_coverage(current, extra)
-        added += len(bad)
-        rounds[-1] = dataclasses.replace(rounds[-1], added=tuple(int(i) for i in bad),
-                                         clauses_s=time.perf_counter() - tg)
-        previous = np.asarray(pl.selected, dtype=np.int64)
-    outcome = _with_union_bound(outcome, current, rounds, strategy, solve, cover_n=cover_n,
-                                method=method, time_limit=time_limit, seed=seed,
-                                options=options, fixed=fixed)
-    return GuaranteeResult(outcome, False, float(eps), confidence, tuple(rounds),
-                           cov.n_trajectories, int(scenario.trajectories.seed), added,
-                           time.perf_counter() - t0, current, strategy)
+    return cover_n, confidence
+
+
+def _checked_round(scenario, current: CoverageResult, outcome: PlaceOutcome, previous, r: int,
+                   *, level: float, eps: float, seed: int, confidence: float, solve_s: float,
+                   show_progress: bool):
+    """Round ``r``'s record, and its check batch (None when the round has no placement):
+    ``paths_for_guarantee(eps, 1 - level)`` fresh paths verified with the placement."""
+    pl = outcome.placement
+    n_markers = 0 if pl.selected is None else int(len(pl.selected))
+    n_prev = 0 if previous is None else int(len(previous))
+    status = pl.status.name if hasattr(pl.status, "name") else str(pl.status)
+    if pl.selected is None:
+        return GuaranteeRound(r, current.n_trajectories, current.n_clauses, status, 0,
+                              -n_prev, pl.objective, pl.lower_bound, -1, 0, level, -1, 1.0,
+                              solve_s, 0.0), None
+    check_seed = fresh_seed(scenario, seed, r)
+    tc = time.perf_counter()
+    check = check_fresh_paths(scenario, _landmarks(current, outcome),
+                              n_paths=paths_for_guarantee(eps, 1.0 - level), seed=check_seed,
+                              confidence=confidence, show_progress=show_progress)
+    check_s = time.perf_counter() - tc
+    now = np.asarray(pl.selected, dtype=np.int64)
+    before = np.zeros(0, np.int64) if previous is None else previous
+    done = GuaranteeRound(
+        r, current.n_trajectories, current.n_clauses, status, n_markers,
+        n_markers - n_prev if previous is not None else n_markers, pl.objective,
+        pl.lower_bound, check_seed, check.n_paths, level, check.n_violating,
+        check.upper_bound, solve_s, check_s,
+        new_markers=tuple(int(i) for i in np.setdiff1d(now, before)),
+        dropped_markers=tuple(int(i) for i in np.setdiff1d(before, now)))
+    log.info("guarantee round %d: %d markers (%s) on %d paths; check batch of %d paths "
+             "(seed %d): %d violating", r, n_markers, status, current.n_trajectories,
+             check.n_paths, check_seed, check.n_violating)
+    return done, check
+
+
+def _with_violating_paths(current: CoverageResult, check, cand, workers: int,
+                          show_progress: bool):
+    """The clauses so far with those of the check batch's violating paths, and their
+    indices in the batch."""
+    bad = [v["trajectory"] for v in check.result.violations()]
+    fenv = build_environment(check.scenario)
+    if not np.array_equal(np.asarray(fenv.candidates), cand):
+        raise InputError("place_with_guarantee: the fresh batch's candidates differ from "
+                         "the sample's (the candidates must not depend on the paths)")
+    sub = dataclasses.replace(fenv, trajectories=tuple(fenv.trajectories[i] for i in bad))
+    extra = build_coverage(check.scenario, env=sub, workers=workers,
+                           show_progress=show_progress)
+    return merge_coverage(current, extra), bad
 
 
 def _with_union_bound(outcome: PlaceOutcome, current: CoverageResult, rounds: list,
-                      strategy: str, solve, *, cover_n, method, time_limit, seed, options,
-                      fixed) -> PlaceOutcome:
+                      strategy: str, place, *, fixed) -> PlaceOutcome:
     """``augment`` after several rounds: the placement's cost over all its clauses and the
     bound of the exact problem on them (the solver's answer counts only the last round's
     additions)."""
@@ -577,8 +594,7 @@ def _with_union_bound(outcome: PlaceOutcome, current: CoverageResult, rounds: li
     if fixed is not None:
         free[np.asarray(fixed, dtype=np.int64)] = True
     cost = float(costs[sel][~free[sel]].sum())
-    union = solve(current, cover_n=cover_n, method=method, time_limit=time_limit, seed=seed,
-                  options=options, fixed=fixed, initial=sel).placement
+    union = place(current, fixed=fixed, initial=sel).placement
     lb = union.lower_bound
     if lb is not None:
         lb = min(float(lb), cost)
