@@ -4,7 +4,10 @@ The public names are imported lazily so that ``import lpopt`` stays cheap and th
 never pull in the geometry stack. For a scenario, ``lpopt.coverage_for`` (the cached clause
 matrix) and ``lpopt.place`` (cover factor, the exact reductions, a solver, the answer in
 candidate indices; the same as :func:`lpopt.placement.place_on_coverage`) are the pipeline
-of ``lpopt place``; ``lpopt.solve`` solves a bare problem as given, without reductions. The missed-detection probability is the module
+of ``lpopt place``; ``lpopt.solve`` solves a bare problem as given, without reductions, by a
+method's name or its configured parameters (:mod:`lpopt.solvers.params`:
+``lpopt.solve(p, lpopt.HighsParams(time_limit=10))``). The missed-detection probability is
+the module
 :mod:`lpopt.zeta` (``lpopt.zeta.zeta(m, n, miss_prob)``).
 """
 
@@ -24,6 +27,17 @@ _EXPORTS = {
     "Placement": "lpopt.solvers",
     "Status": "lpopt.solvers",
     "METHODS": "lpopt.solvers",
+    # a method's parameters, checked: solve(problem, HighsParams(time_limit=10))
+    "configure": "lpopt.solvers",
+    "Limits": "lpopt.solvers",
+    "GreedyParams": "lpopt.solvers",
+    "GreedyPruneParams": "lpopt.solvers",
+    "SeedGreedyParams": "lpopt.solvers",
+    "IlpParams": "lpopt.solvers",
+    "HighsParams": "lpopt.solvers",
+    "LpRoundParams": "lpopt.solvers",
+    "LagrangianParams": "lpopt.solvers",
+    "CertifiedParams": "lpopt.solvers",
     "read_orlib": "lpopt.orlib",
     "zeta_complement": "lpopt.zeta",
     "zeta_monte_carlo": "lpopt.zeta",
