@@ -12,8 +12,9 @@ each with and without RGB-D, then for every cover factor solves the reduced prob
 (:func:`lpopt.reduce.reduce_problem`, counted in the time) with
 
 - ``lagrangian``: the Lagrangian method at ``--time-limit`` (LP-dual start by IPM);
-- ``highs+lag``: ``highs`` with ``warm_start='lagrangian'`` at ``--time-limit`` (the
-  exact path: Lagrangian bound and placement, then HiGHS with the MIP's LP by IPM),
+- ``highs+lag``: method ``certified`` at ``--time-limit`` without its gap stage (the
+  exact path: Lagrangian bound and placement, then HiGHS with the MIP's LP by IPM; before
+  the pipeline had a name, ``highs`` with ``warm_start='lagrangian'``),
 
 side by side in one run, and with ``--prove SECONDS`` also ``highs+probe`` on the long
 corridor, n = 1, no RGB-D, at that limit (the "proven optimum within 10 minutes" target):
@@ -62,11 +63,11 @@ SCENARIOS = {"corridor": HERE / "certified_corridor.toml",
              "office": HERE / "certified_office.toml"}
 METHODS = {
     "lagrangian": ("lagrangian", {}),
-    "highs+lag": ("highs", {"warm_start": "lagrangian", "lagrangian_share": 0.5}),
+    "highs+lag": ("certified", {"lagrangian_share": 0.5, "certify_gap": None}),
     # the proof run: a short Lagrangian stage (its 144 / 143 comes in seconds), then
     # block-sum probing with most of the time, HiGHS with the rest
-    "highs+probe": ("highs", {"warm_start": "lagrangian", "lagrangian_share": 0.1,
-                              "probe": True, "probe_share": 0.9}),
+    "highs+probe": ("certified", {"lagrangian_share": 0.1, "probe": True, "probe_share": 0.9,
+                                  "certify_gap": None}),
 }
 COLUMNS = ["instance", "cover_n", "sensors", "method", "status", "count", "bound",
            "certified_gap_pct", "time_s", "reduce_s", "time_limit_s", "n_candidates",
