@@ -272,18 +272,7 @@ def test_the_pipeline_runs_give_the_answers_of_before(instance, run, answer, inf
         assert ({k: got[k] for k in want} if isinstance(want, dict) else got) == want, key
 
 
-_CORRIDOR = """name = "params-corridor"
-[floorplan]
-kind = "corridor"
-length_m = 40.0
-[trajectories]
-count = 10
-[rgbd]
-enabled = false
-"""
-
-
-def test_the_pipeline_on_a_corridor_gives_the_counts_of_before(tmp_path):
+def test_the_pipeline_on_a_corridor_gives_the_counts_of_before():
     """40 m of the corridor, 10 paths: 3 markers at n = 1 and 6 at n = 2, OPTIMAL, for
     highs alone, with the Lagrangian warm start and with the 1% gap stage (as at fc36712),
     and for certified with the same stages."""
@@ -291,8 +280,10 @@ def test_the_pipeline_on_a_corridor_gives_the_counts_of_before(tmp_path):
     from lpopt.placement import place_on_coverage
     from lpopt.scenario import load_scenario
 
-    (tmp_path / "c.toml").write_text(_CORRIDOR)
-    cov = build_coverage(load_scenario(tmp_path / "c.toml"), show_progress=False)
+    scen = load_scenario("corridor").replace(floorplan={"length_m": 40.0},
+                                             trajectories={"count": 10},
+                                             rgbd={"enabled": False})
+    cov = build_coverage(scen, show_progress=False)
     for n, count in ((1, 3), (2, 6)):
         runs = [("highs", {}), ("certified", {}), ("certified", {"lagrangian": False})]
         runs += [("highs", o) for o in _SPELLINGS.values()]
