@@ -226,6 +226,12 @@ def test_highs_with_the_pipeline_options_runs_certified_with_a_warning():
                                                             new.lower_bound)
     assert old.selected.tolist() == new.selected.tolist()
     assert old.info["warm_start"] == "lagrangian" and "stages" in old.info
+    # the options recorded (JSON, sidecars) are those given, in the older spelling
+    with pytest.warns(DeprecationWarning):
+        given = HighsParams.from_cli(["warm_start=lagrangian", "probe=true"])
+    assert isinstance(given, CertifiedParams) and given.options() == {
+        "warm_start": "lagrangian", "probe": True}
+    assert (given.lagrangian, given.certify_gap, given.probe) == (True, None, True)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         HighsParams.from_options({"warm_start": False})  # the MIP's own options: no warning

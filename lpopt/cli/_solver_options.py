@@ -80,5 +80,5 @@ def solver_params(method: str, items, *, time_limit=None, seed=None) -> Limits:
         warnings.simplefilter("always", DeprecationWarning)
         params = METHODS[method].params.from_cli(items, time_limit=time_limit, seed=seed)
     for w in caught:
-        logger.warning("--method %s --option %s: %s", method, " ".join(items), w.message)
+        logger.warning("%s", w.message)
     return params

@@ -227,11 +227,8 @@ class Limits:
             md = f.metadata
             if md["kind"] == "choice":
                 rng = "{" + ", ".join(_cli_text(c) for c in md["choices"]) + "}"
-            elif md["kind"] in ("int", "float") and (md["lo"] is not None or md["hi"] is not None):
-                rng = value_range({**md, "lo_open": md["lo_open"] if md["kind"] == "float"
-                                   else False})
-                if md["hi_open"]:
-                    rng = rng[:-1] + ")"
+            elif md["kind"] in ("int", "float"):
+                rng = value_range(md)
             elif md["kind"] == "path":
                 rng = "*" + " or *".join(md["suffixes"])
             elif md["kind"] == "bool":
@@ -319,13 +316,13 @@ class Limits:
 
     def options(self) -> dict[str, Any]:
         """The options that were set, as checked: the keys given to :meth:`from_options`
-        (or :meth:`from_cli`) in their order, then every other options key that differs
-        from its default. What the JSON ``options`` key and the sidecars record."""
-        out = dict(getattr(self, "_given", {}))
-        for f in self.option_fields():
-            if f.name not in out and getattr(self, f.name) != f.default:
-                out[f.name] = getattr(self, f.name)
-        return out
+        (or :meth:`from_cli`, :meth:`replace`) in their order; for an object built directly,
+        every options key that differs from its default. What the JSON ``options`` key and
+        the sidecars record."""
+        if hasattr(self, "_given"):
+            return dict(self._given)
+        return {f.name: getattr(self, f.name) for f in self.option_fields()
+                if getattr(self, f.name) != f.default}
 
     def replace(self, **changes) -> "Limits":
         """A copy with ``changes`` (checked), recording them beside the options set."""
@@ -335,7 +332,7 @@ class Limits:
                 raise InputError(f"options: method {self.METHOD!r} has no option {key!r} "
                                  f"(its options: {self._keys_text()})")
         out = dataclasses.replace(self, **changes)
-        given = {**getattr(self, "_given", {}),
+        given = {**self.options(),
                  **{k: getattr(out, k) for k in changes if k not in LIMIT_KEYS}}
         object.__setattr__(out, "_given", given)
         return out
@@ -407,7 +404,7 @@ class HighsParams(Limits):
         None, "path of an .mps or .lp file to export the model to before solving",
         kind="path", suffixes=(".mps", ".lp"), none=True)
     warm_start: Any = knob(
-        True, "start HiGHS from the greedy placement: True or 'greedy' (default), or False",
+        True, "start HiGHS from the greedy placement (True or 'greedy') or not (False)",
         kind="choice", choices=(True, False, "greedy"))
     warm_columns: tuple[int, ...] | None = knob(
         None, "columns (0-based, of the problem solved) to start from, completed by the greedy "
