@@ -18,16 +18,14 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import resource
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from _helpers import run_process
 from click.testing import CliRunner
 
 from lpopt.cli import main
@@ -584,10 +582,8 @@ def test_file_size_limit_names_the_file_in_a_real_process(work):
     def limit():
         resource.setrlimit(resource.RLIMIT_FSIZE, (64, 64))
 
-    env = {**os.environ, "LPOPT_CACHE_DIR": str(work / "cache")}
-    r = subprocess.run([sys.executable, "-m", "lpopt", "export", str(scen), str(pl), "--out",
-                        "m.geojson"], cwd=work, env=env, capture_output=True, text=True,
-                       preexec_fn=limit, timeout=120)
+    r = run_process("export", scen, pl, "--out", "m.geojson", cwd=work, preexec_fn=limit,
+                    timeout=120)  # the fixture set LPOPT_CACHE_DIR in this environment
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "m.geojson" in lines[0] and "File too large" in lines[0], lines

@@ -10,14 +10,13 @@ from __future__ import annotations
 import json
 import math
 import os
-import subprocess
-import sys
 from itertools import combinations
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from _helpers import run_cli
 
 from lpopt.budget import pareto_curve, place_budget
 from lpopt.coverage import build_coverage
@@ -162,20 +161,13 @@ def test_pareto_curve_is_monotone_and_ends_at_full_coverage(corridor):
     assert (curve["upper_bound_fraction"] >= curve["weight_fraction"] - 1e-12).all()
 
 
-def _lpopt(*args, env):
-    root = str(Path(__file__).resolve().parents[1])
-    env = {**env, "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
-    return subprocess.run([sys.executable, "-m", "lpopt", *map(str, args)],
-                          capture_output=True, text=True, env=env)
-
-
 def test_place_budget_cli_end_to_end(corridor):
     d, scen, cov = corridor
     env = {**os.environ, "LPOPT_CACHE_DIR": str(d / "cache")}
     for method in ("highs", "greedy"):
         out = d / f"b_{method}.csv"
-        r = _lpopt("place", d / "small.toml", "--budget", 2, "--method", method, "--out", out,
-                   "--json", env=env)
+        r = run_cli("place", d / "small.toml", "--budget", 2, "--method", method, "--out", out,
+                    "--json", env=env)
         assert r.returncode == 0, r.stderr
         res = json.loads(r.stdout)
         placed = pd.read_csv(out)
@@ -191,8 +183,8 @@ def test_place_budget_cli_end_to_end(corridor):
         assert meta["mode"] == "budget" and meta["budget"] == 2
         assert meta["status"] == res["status"]
     # the Pareto CSV and figure, written together
-    r = _lpopt("place", d / "small.toml", "--pareto", d / "par.csv", "--out", d / "full.csv",
-               "--json", env=env)
+    r = run_cli("place", d / "small.toml", "--pareto", d / "par.csv", "--out", d / "full.csv",
+                "--json", env=env)
     assert r.returncode == 0, r.stderr
     curve = pd.read_csv(d / "par.csv")
     assert curve["fraction_within_xi"].iloc[-1] == 1.0
@@ -205,12 +197,12 @@ def test_place_budget_cli_end_to_end(corridor):
 def test_budget_cli_bad_input_is_one_line(corridor):
     d, _, _ = corridor
     env = {**os.environ, "LPOPT_CACHE_DIR": str(d / "cache")}
-    r = _lpopt("place", d / "small.toml", "--budget", 2, "--method", "lp-round", "--out",
-               d / "x.csv", env=env)
+    r = run_cli("place", d / "small.toml", "--budget", 2, "--method", "lp-round", "--out",
+                d / "x.csv", env=env)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
     assert "budget mode" in r.stderr and not (d / "x.csv").exists()
-    r = _lpopt("place", d / "small.toml", "--budget", 2, "--miss-prob", 0.4, "--out",
-               d / "x.csv", env=env)
+    r = run_cli("place", d / "small.toml", "--budget", 2, "--miss-prob", 0.4, "--out",
+                d / "x.csv", env=env)
     assert r.returncode == 2 and "--miss-prob" in r.stderr
 
 

@@ -3,21 +3,13 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import one_error_line, run_cli
 
 from lpopt.geometry import write_ros_map
-
-ROOT = Path(__file__).resolve().parents[1]
-LPOPT = [str(Path(sys.executable).parent / "lpopt")]  # the installed console script
-
-
-def run(*args, cwd=None):
-    return subprocess.run([*LPOPT, *args], capture_output=True, text=True, cwd=cwd, timeout=300)
 
 
 def _two_room_map(path: Path, *, door=True):
@@ -36,30 +28,24 @@ def _two_room_map(path: Path, *, door=True):
 
 
 def _one_error_line(result, *needles):
-    assert result.returncode == 2, (result.stdout, result.stderr)
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith("lpopt: error: ")
-    assert "Traceback" not in result.stderr
-    for n in needles:
-        assert n in lines[0], lines[0]
+    one_error_line(result, *needles)
     assert result.stdout == ""
 
 
 def test_scenarios_json():
-    r = run("scenarios", "--json")
+    r = run_cli("scenarios", "--json")
     assert r.returncode == 0, r.stderr
     data = json.loads(r.stdout)
     names = {s["name"] for s in data["scenarios"]}
     assert {"corridor", "willow"} <= names
     assert all(set(s) == {"name", "description", "path"} for s in data["scenarios"])
-    r = run("scenarios")
+    r = run_cli("scenarios")
     assert r.returncode == 0 and "corridor" in r.stdout and "willow" in r.stdout
 
 
 def test_plot_corridor_json(tmp_path):
     out = tmp_path / "c.png"
-    r = run("plot", "corridor", "--out", str(out), "--trajectories", "10", "--json")
+    r = run_cli("plot", "corridor", "--out", str(out), "--trajectories", "10", "--json")
     assert r.returncode == 0, r.stderr
     data = json.loads(r.stdout)
     assert data["n_candidates"] == 435 and data["n_trajectories"] == 100
@@ -73,7 +59,7 @@ def test_plot_unseen_ros_map(tmp_path):
         '[floorplan]\nkind = "ros_map"\npath = "office.yaml"\n'
         '[trajectories]\nkind = "rooms"\ncount = 20\nseed = 1\n')
     out = tmp_path / "office.png"
-    r = run("plot", str(tmp_path / "office.toml"), "--out", str(out), "--json")
+    r = run_cli("plot", str(tmp_path / "office.toml"), "--out", str(out), "--json")
     assert r.returncode == 0, r.stderr
     data = json.loads(r.stdout)
     assert data["n_rooms"] == 2 and data["n_trajectories"] == 20
@@ -91,15 +77,15 @@ def test_error_corrupt_pgm(tmp_path):
     (tmp_path / "m.yaml").write_text("image: m.pgm\nresolution: 0.1\norigin: [0, 0, 0]\n")
     (tmp_path / "m.pgm").write_bytes(b"P5\n100 100\n255\n" + bytes(50))
     out = tmp_path / "x.png"
-    r = run("plot", str(_scenario(tmp_path, 'kind = "ros_map"\npath = "m.yaml"')), "--out", str(out))
+    r = run_cli("plot", str(_scenario(tmp_path, 'kind = "ros_map"\npath = "m.yaml"')), "--out", str(out))
     _one_error_line(r, "m.pgm", "truncated")
     assert not out.exists()
 
 
 def test_error_yaml_missing_image(tmp_path):
     (tmp_path / "m.yaml").write_text("image: gone.pgm\nresolution: 0.1\norigin: [0, 0, 0]\n")
-    r = run("plot", str(_scenario(tmp_path, 'kind = "ros_map"\npath = "m.yaml"')), "--out",
-            str(tmp_path / "x.png"))
+    r = run_cli("plot", str(_scenario(tmp_path, 'kind = "ros_map"\npath = "m.yaml"')), "--out",
+                str(tmp_path / "x.png"))
     _one_error_line(r, "gone.pgm", "does not exist")
 
 
@@ -108,23 +94,23 @@ def test_error_self_intersecting_geojson(tmp_path):
         {"type": "Feature", "properties": {"kind": "free"},
          "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [4, 4], [4, 0], [0, 4], [0, 0]]]}}]}
     (tmp_path / "p.geojson").write_text(json.dumps(doc))
-    r = run("plot", str(_scenario(tmp_path, 'kind = "geojson"\npath = "p.geojson"')), "--out",
-            str(tmp_path / "x.png"))
+    r = run_cli("plot", str(_scenario(tmp_path, 'kind = "geojson"\npath = "p.geojson"')), "--out",
+                str(tmp_path / "x.png"))
     _one_error_line(r, "p.geojson", "self-intersection")
 
 
 def test_error_fewer_than_two_rooms(tmp_path):
     _two_room_map(tmp_path / "hall.yaml", door=False)
-    r = run("plot", str(_scenario(tmp_path, 'kind = "ros_map"\npath = "hall.yaml"')), "--out",
-            str(tmp_path / "x.png"))
+    r = run_cli("plot", str(_scenario(tmp_path, 'kind = "ros_map"\npath = "hall.yaml"')), "--out",
+                str(tmp_path / "x.png"))
     _one_error_line(r, "1 room(s)", "at least two rooms")
 
 
 def test_error_unknown_key_and_scenario(tmp_path):
     p = tmp_path / "k.toml"
     p.write_text('[placement]\nxi = 0.3\n')
-    _one_error_line(run("plot", str(p), "--out", str(tmp_path / "x.png")), "unknown key 'xi'")
-    _one_error_line(run("plot", "atlantis", "--out", str(tmp_path / "x.png")), "atlantis")
+    _one_error_line(run_cli("plot", str(p), "--out", str(tmp_path / "x.png")), "unknown key 'xi'")
+    _one_error_line(run_cli("plot", "atlantis", "--out", str(tmp_path / "x.png")), "atlantis")
 
 
 def test_plot_reports_unreachable_rooms(tmp_path):
@@ -140,11 +126,11 @@ def test_plot_reports_unreachable_rooms(tmp_path):
     (tmp_path / "three.toml").write_text(
         '[floorplan]\nkind = "ros_map"\npath = "three.yaml"\n'
         '[trajectories]\ncount = 10\nclearance_m = 0.4\n')
-    r = run("plot", str(tmp_path / "three.toml"), "--out", str(tmp_path / "t.png"), "--json")
+    r = run_cli("plot", str(tmp_path / "three.toml"), "--out", str(tmp_path / "t.png"), "--json")
     assert r.returncode == 0, r.stderr
     data = json.loads(r.stdout)
     assert data["n_rooms"] == 3 and data["n_rooms_unreachable"] == 1
     assert len(data["unreachable_rooms"]) == 1 and data["n_rooms_with_trajectories"] == 2
-    r = run("plot", str(tmp_path / "three.toml"), "--out", str(tmp_path / "t.png"))
+    r = run_cli("plot", str(tmp_path / "three.toml"), "--out", str(tmp_path / "t.png"))
     assert r.returncode == 0, r.stderr
     assert f"3 rooms (1 unreachable: {data['unreachable_rooms'][0]})" in r.stdout

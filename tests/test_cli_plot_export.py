@@ -7,22 +7,19 @@ import json
 import math
 import os
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from _helpers import ROOT, run_cli
 from PIL import Image
 
 from lpopt import Status, check_feasible
 from lpopt.coverage import CoverageResult
 from lpopt.scenario import build_environment, load_scenario
 
-ROOT = Path(__file__).resolve().parents[1]
-LPOPT = [str(Path(sys.executable).parent / "lpopt")]
 
 
 @pytest.fixture(scope="module")
@@ -32,8 +29,7 @@ def work(tmp_path_factory):
     env = {**os.environ, "LPOPT_CACHE_DIR": str(d / "cache")}
 
     def run(*args, check=None):
-        r = subprocess.run([*LPOPT, *args], capture_output=True, text=True, cwd=d, env=env,
-                           timeout=900)
+        r = run_cli(*args, cwd=d, env=env)
         if check is not None:
             assert r.returncode == check, (args, r.stdout, r.stderr)
         return r

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from _helpers import run_cli
 
 from lpopt.problem import check_feasible
 from lpopt.problem_io import load_problem
@@ -33,11 +34,6 @@ far_m = 3.5
 """
 
 
-def _lpopt(*args, env=None, stderr=subprocess.PIPE, cwd=None):
-    return subprocess.run([sys.executable, "-m", "lpopt.cli", *map(str, args)],
-                          stdout=subprocess.PIPE, stderr=stderr, text=True, env=env, cwd=cwd)
-
-
 @pytest.fixture(scope="module")
 def scenario(tmp_path_factory):
     d = tmp_path_factory.mktemp("scen")
@@ -52,7 +48,7 @@ def cache_env(tmp_path):
 
 def test_coverage_json_is_one_object_and_stderr_is_silent(scenario, tmp_path, cache_env):
     out = tmp_path / "c.npz"
-    r = _lpopt("coverage", scenario, "--no-rgbd", "--out", out, "--json", env=cache_env)
+    r = run_cli("coverage", scenario, "--no-rgbd", "--out", out, "--json", env=cache_env)
     assert r.returncode == 0, r.stderr
     assert r.stderr == ""
     d = json.loads(r.stdout)
@@ -62,7 +58,7 @@ def test_coverage_json_is_one_object_and_stderr_is_silent(scenario, tmp_path, ca
     loaded = load_problem(out)
     assert loaded.problem.n_rows == d["n_clauses"] and loaded.problem.nnz == d["nnz"]
     # the npz goes straight into lpopt solve
-    s = _lpopt("solve", out, "--method", "highs", "--json", env=cache_env)
+    s = run_cli("solve", out, "--method", "highs", "--json", env=cache_env)
     sol = json.loads(s.stdout)
     assert sol["status"] == "OPTIMAL"
     assert check_feasible(loaded.problem, sol["selected"]).ok
@@ -70,7 +66,7 @@ def test_coverage_json_is_one_object_and_stderr_is_silent(scenario, tmp_path, ca
 
 def test_place_then_verify(scenario, tmp_path, cache_env):
     csv = tmp_path / "p.csv"
-    r = _lpopt("place", scenario, "--rgbd", "--cover", 2, "--out", csv, "--json", env=cache_env)
+    r = run_cli("place", scenario, "--rgbd", "--cover", 2, "--out", csv, "--json", env=cache_env)
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     for k in ("method", "status", "objective", "lower_bound", "gap", "n_selected", "selected",
@@ -80,14 +76,14 @@ def test_place_then_verify(scenario, tmp_path, cache_env):
     assert list(df.columns) == ["candidate", "x_m", "y_m"] and len(df) == d["n_selected"]
     meta = json.loads(Path(str(csv) + ".meta.json").read_text())
     assert meta["cover_n"] == 2 and meta["scenario"]["name"] == "mini"
-    v = _lpopt("verify", scenario, csv, "--rgbd", "--json", env=cache_env)
+    v = run_cli("verify", scenario, csv, "--rgbd", "--json", env=cache_env)
     assert v.returncode == 0, v.stderr
     vd = json.loads(v.stdout)
     assert vd["n_trajectories"] == 8 and vd["n_violating"] == 0
     assert vd["max_uncertainty_m"] <= 0.2
     # Monte Carlo next to 1 - zeta, with n read from the placement's sidecar
-    mc = _lpopt("verify", scenario, csv, "--rgbd", "--miss-prob", 0.4, "--runs", 20, "--json",
-                env=cache_env)
+    mc = run_cli("verify", scenario, csv, "--rgbd", "--miss-prob", 0.4, "--runs", 20, "--json",
+                 env=cache_env)
     md = json.loads(mc.stdout)
     assert md["cover_n"] == 2 and len(md["trajectories"]) == 8
     from lpopt.zeta import zeta
@@ -99,8 +95,8 @@ def test_place_then_verify(scenario, tmp_path, cache_env):
 
 def test_place_with_miss_probability_searches_n(scenario, tmp_path, cache_env):
     csv = tmp_path / "p.csv"
-    r = _lpopt("place", scenario, "--no-rgbd", "--miss-prob", 0.4, "--confidence", 0.95,
-               "--out", csv, "--json", env=cache_env)
+    r = run_cli("place", scenario, "--no-rgbd", "--miss-prob", 0.4, "--confidence", 0.95,
+                "--out", csv, "--json", env=cache_env)
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     assert d["cover_search_status"] == "FOUND"
@@ -110,23 +106,24 @@ def test_place_with_miss_probability_searches_n(scenario, tmp_path, cache_env):
 
 def test_place_passes_method_options_and_records_them(scenario, tmp_path, cache_env):
     csv = tmp_path / "p.csv"
-    r = _lpopt("place", scenario, "--no-rgbd", "--method", "lagrangian", "--option",
-               "lp_init=false", "--option", "max_iterations=300", "--option",
-               "step_factor=0.5", "--out", csv, "--json", env=cache_env)
+    r = run_cli("place", scenario, "--no-rgbd", "--method", "lagrangian", "--option",
+                "lp_init=false", "--option", "max_iterations=300", "--option",
+                "step_factor=0.5", "--out", csv, "--json", env=cache_env)
     assert r.returncode == 0, r.stderr
     want = {"lp_init": False, "max_iterations": 300, "step_factor": 0.5}
     d = json.loads(r.stdout)
     assert d["options"] == want and d["method"] == "lagrangian"
     meta = json.loads(Path(str(csv) + ".meta.json").read_text())
     assert meta["options"] == want and meta["method"] == "lagrangian" and meta["seed"] == 0
-    v = _lpopt("verify", scenario, csv, "--no-rgbd", "--json", env=cache_env)
+    v = run_cli("verify", scenario, csv, "--no-rgbd", "--json", env=cache_env)
     assert v.returncode == 0 and json.loads(v.stdout)["n_violating"] == 0
-    plain = _lpopt("place", scenario, "--no-rgbd", "--out", tmp_path / "q.csv", "--json",
-                   env=cache_env)
+    plain = run_cli("place", scenario, "--no-rgbd", "--out", tmp_path / "q.csv", "--json",
+                    env=cache_env)
     assert json.loads(plain.stdout)["options"] == {}
 
 
 def test_progress_bar_on_a_terminal_only(scenario, tmp_path, cache_env):
+    # a real process: its stderr must be a terminal (``python -m lpopt.cli`` runs too)
     master, slave = pty.openpty()
     # a fresh pty is 0 columns wide, which tqdm honours by printing nothing; make it 100
     fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 30, 100, 0, 0))
@@ -150,7 +147,7 @@ def test_progress_bar_on_a_terminal_only(scenario, tmp_path, cache_env):
     tty_err = b"".join(chunks).decode(errors="replace")
     assert proc.returncode == 0
     assert "clauses" in tty_err and "traj" in tty_err  # tqdm's bar
-    piped = _lpopt("coverage", scenario, "--out", tmp_path / "u.npz", env=cache_env)
+    piped = run_cli("coverage", scenario, "--out", tmp_path / "u.npz", env=cache_env)
     assert piped.returncode == 0 and piped.stderr == ""
 
 
@@ -169,7 +166,7 @@ def test_progress_bar_on_a_terminal_only(scenario, tmp_path, cache_env):
 ])
 def test_errors_are_one_line_without_partial_files(args, match, scenario, tmp_path, cache_env):
     args = [a.replace("{scen}", str(scenario)) for a in args]
-    r = _lpopt(*args, env=cache_env, cwd=tmp_path)
+    r = run_cli(*args, env=cache_env, cwd=tmp_path)
     assert r.returncode != 0
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and match in lines[0], r.stderr
@@ -180,5 +177,5 @@ def test_errors_are_one_line_without_partial_files(args, match, scenario, tmp_pa
 def test_verify_rejects_a_csv_without_coordinates(scenario, tmp_path, cache_env):
     bad = tmp_path / "bad.csv"
     bad.write_text("a,b\n1,2\n")
-    r = _lpopt("verify", scenario, bad, env=cache_env)
+    r = run_cli("verify", scenario, bad, env=cache_env)
     assert r.returncode == 2 and "x_m" in r.stderr

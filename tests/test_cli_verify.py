@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
 import pytest
+from _helpers import run_cli
 
 SCEN = """name = "{name}"
 [floorplan]
@@ -22,11 +21,6 @@ count = 8
 """
 
 
-def _lpopt(*args, env):
-    return subprocess.run([sys.executable, "-m", "lpopt", *map(str, args)],
-                          capture_output=True, text=True, env=env)
-
-
 @pytest.fixture(scope="module")
 def setup(tmp_path_factory):
     d = tmp_path_factory.mktemp("verify")
@@ -34,14 +28,14 @@ def setup(tmp_path_factory):
     (d / "other.toml").write_text(SCEN.format(name="other", length=25.0))
     (d / "longer.toml").write_text(SCEN.format(name="mini", length=30.0))
     env = {**os.environ, "LPOPT_CACHE_DIR": str(d / "cache")}
-    r = _lpopt("place", d / "mini.toml", "--no-rgbd", "--out", d / "p.csv", "--json", env=env)
+    r = run_cli("place", d / "mini.toml", "--no-rgbd", "--out", d / "p.csv", "--json", env=env)
     assert r.returncode == 0, r.stderr
     return d, env
 
 
 def test_a_safe_placement_exits_zero(setup):
     d, env = setup
-    r = _lpopt("verify", d / "mini.toml", d / "p.csv", "--no-rgbd", "--json", env=env)
+    r = run_cli("verify", d / "mini.toml", d / "p.csv", "--no-rgbd", "--json", env=env)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["n_violating"] == 0 and out["violating"] == []
@@ -52,8 +46,8 @@ def test_violations_exit_3_and_are_listed_in_json_and_report(setup):
     empty = d / "none.csv"
     empty.write_text("candidate,x_m,y_m\n")
     report = d / "report.csv"
-    r = _lpopt("verify", d / "mini.toml", empty, "--no-rgbd", "--json", "--report", report,
-               env=env)
+    r = run_cli("verify", d / "mini.toml", empty, "--no-rgbd", "--json", "--report", report,
+                env=env)
     assert r.returncode == 3, r.stderr
     out = json.loads(r.stdout)
     assert out["n_violating"] == 8 == len(out["violating"])
@@ -69,7 +63,7 @@ def test_violations_exit_3_and_are_listed_in_json_and_report(setup):
     meta = json.loads((d / "report.csv.meta.json").read_text())
     assert meta["scenario"]["name"] == "mini" and meta["n_violating"] == 8
     # Plain text: the same exit code, and the first violations named.
-    r = _lpopt("verify", d / "mini.toml", empty, "--no-rgbd", env=env)
+    r = run_cli("verify", d / "mini.toml", empty, "--no-rgbd", env=env)
     assert r.returncode == 3 and "first at step" in r.stdout
 
 
@@ -80,10 +74,10 @@ def test_violations_exit_3_and_are_listed_in_json_and_report(setup):
 ])
 def test_placement_for_another_scenario_is_refused_unless_forced(setup, scen, extra, what):
     d, env = setup
-    r = _lpopt("verify", d / scen, d / "p.csv", *extra, "--json", env=env)
+    r = run_cli("verify", d / scen, d / "p.csv", *extra, "--json", env=env)
     assert r.returncode == 2 and r.stdout == ""
     assert what in r.stderr and "--force" in r.stderr and len(r.stderr.splitlines()) == 1
-    r = _lpopt("verify", d / scen, d / "p.csv", *extra, "--json", "--force", env=env)
+    r = run_cli("verify", d / scen, d / "p.csv", *extra, "--json", "--force", env=env)
     assert r.returncode in (0, 3), r.stderr
     json.loads(r.stdout)
 
@@ -93,5 +87,5 @@ def test_unreadable_sidecar_is_named(setup, tmp_path):
     p = tmp_path / "p.csv"
     p.write_text((d / "p.csv").read_text())
     (tmp_path / "p.csv.meta.json").write_text("{not json")
-    r = _lpopt("verify", d / "mini.toml", p, "--no-rgbd", env=env)
+    r = run_cli("verify", d / "mini.toml", p, "--no-rgbd", env=env)
     assert r.returncode == 2 and "p.csv.meta.json" in r.stderr

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
 import tomllib
 from importlib import resources
 from pathlib import Path
 
 import pytest
+from _helpers import run_cli
 
 from lpopt.config import PlacementConfig, RgbdConfig, default_rows
 from lpopt.provenance import write_meta
@@ -47,8 +47,9 @@ def test_builtins_do_not_repeat_the_calibrated_values(name):
 
 
 def test_scenarios_defaults_lists_every_key_with_unit_and_source():
-    out = subprocess.run([sys.executable, "-m", "lpopt", "scenarios", "--defaults", "--json"],
-                         capture_output=True, text=True, check=True).stdout
+    r = run_cli("scenarios", "--defaults", "--json")
+    assert r.returncode == 0, r.stderr
+    out = r.stdout
     rows = json.loads(out)["defaults"]
     keys = {(r["section"], r["key"]) for r in rows}
     assert len(keys) == len(default_rows(SECTION_TYPES))
@@ -58,8 +59,9 @@ def test_scenarios_defaults_lists_every_key_with_unit_and_source():
     assert xi["default"] == CAL["placement"]["xi_m"] and xi["unit"] == "m"
     assert "calibrated" in xi["source"]
     assert all(r["source"] for r in rows)
-    text = subprocess.run([sys.executable, "-m", "lpopt", "scenarios", "--defaults"],
-                          capture_output=True, text=True, check=True).stdout
+    r = run_cli("scenarios", "--defaults")
+    assert r.returncode == 0, r.stderr
+    text = r.stdout
     assert f"xi_m = {CAL['placement']['xi_m']!r} [m]" in text
 
 

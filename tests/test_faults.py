@@ -16,45 +16,21 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import ORLIB, corridor_toml, one_error_line, run_cli
 
 from lpopt._io import TMP_TAG, atomic_files, clean_stale_temps
 from lpopt.orlib import read_orlib
 from lpopt.problem import check_feasible
 from lpopt.solvers import METHODS, Status, solve
 
-DATA = Path(__file__).resolve().parent / "data" / "orlib"
-SCEN = """name = "mini"
-[floorplan]
-kind = "corridor"
-width_m = 4.0
-length_m = 20.0
-[trajectories]
-kind = "straight"
-count = 6
-[placement]
-xi_m = 0.2
-"""
-
-
-def _lpopt(*args, env=None, cwd=None):
-    return subprocess.run([sys.executable, "-m", "lpopt", *map(str, args)],
-                          capture_output=True, text=True, env=env, cwd=cwd)
+DATA = ORLIB
 
 
 @pytest.fixture()
 def work(tmp_path):
-    (tmp_path / "mini.toml").write_text(SCEN)
+    (tmp_path / "mini.toml").write_text(corridor_toml())
     env = {**os.environ, "LPOPT_CACHE_DIR": str(tmp_path / "cache")}
     return tmp_path, env
-
-
-def _one_error_line(r, *words):
-    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("lpopt: error:"), r.stderr
-    assert "Traceback" not in r.stderr
-    for w in words:
-        assert w in lines[0], (w, lines[0])
 
 
 # ------------------------------------------------------------------ 1. inputs never destroyed
@@ -62,8 +38,8 @@ def _one_error_line(r, *words):
 def test_place_refuses_to_write_over_its_scenario(work):
     d, env = work
     before = (d / "mini.toml").read_text()
-    r = _lpopt("place", d / "mini.toml", "--no-rgbd", "--out", d / "mini.toml", env=env)
-    _one_error_line(r, "--out")
+    r = run_cli("place", d / "mini.toml", "--no-rgbd", "--out", d / "mini.toml", env=env)
+    one_error_line(r, "--out")
     assert (d / "mini.toml").read_text() == before
 
 
@@ -71,16 +47,16 @@ def test_place_out_must_be_a_csv_and_other_kinds_need_force(work):
     d, env = work
     plan = d / "plan.geojson"
     plan.write_text('{"type": "FeatureCollection", "features": []}')
-    r = _lpopt("place", d / "mini.toml", "--no-rgbd", "--out", plan, env=env)
-    _one_error_line(r, ".csv")
+    r = run_cli("place", d / "mini.toml", "--no-rgbd", "--out", plan, env=env)
+    one_error_line(r, ".csv")
     other = d / "table.csv"
     other.write_text("scenario,sensors\nx,y\n")
-    r = _lpopt("place", d / "mini.toml", "--no-rgbd", "--out", other, env=env)
-    _one_error_line(r, "--force")
+    r = run_cli("place", d / "mini.toml", "--no-rgbd", "--out", other, env=env)
+    one_error_line(r, "--force")
     assert other.read_text() == "scenario,sensors\nx,y\n"
-    r = _lpopt("place", d / "mini.toml", "--no-rgbd", "--out", other, "--force", env=env)
+    r = run_cli("place", d / "mini.toml", "--no-rgbd", "--out", other, "--force", env=env)
     assert r.returncode == 0, r.stderr
-    r = _lpopt("place", d / "mini.toml", "--no-rgbd", "--out", other, env=env)  # now ours
+    r = run_cli("place", d / "mini.toml", "--no-rgbd", "--out", other, env=env)  # now ours
     assert r.returncode == 0, r.stderr
 
 
@@ -93,15 +69,15 @@ def test_plot_refuses_to_write_over_the_map_image(tmp_path):
     (tmp_path / "s.toml").write_text('name = "m"\n[floorplan]\nkind = "ros_map"\n'
                                      'path = "map.yaml"\n')
     before = image.read_bytes()
-    r = _lpopt("plot", tmp_path / "s.toml", "--out", image, "--force")
-    _one_error_line(r, "reads that file")
+    r = run_cli("plot", tmp_path / "s.toml", "--out", image, "--force")
+    one_error_line(r, "reads that file")
     assert image.read_bytes() == before
 
 
 def test_unknown_figure_suffix_and_empty_out_are_one_line(work):
     d, env = work
-    _one_error_line(_lpopt("plot", d / "mini.toml", "--out", d / "x.pgm"), ".png")
-    _one_error_line(_lpopt("plot", d / "mini.toml", "--out", ""), "--out")
+    one_error_line(run_cli("plot", d / "mini.toml", "--out", d / "x.pgm"), ".png")
+    one_error_line(run_cli("plot", d / "mini.toml", "--out", ""), "--out")
 
 
 # ------------------------------------------------------------------ 2. failures are failures
@@ -109,21 +85,21 @@ def test_unknown_figure_suffix_and_empty_out_are_one_line(work):
 def test_cover_search_that_finds_no_safe_n_exits_4_and_says_so_everywhere(work):
     d, env = work
     out = d / "p.csv"
-    r = _lpopt("place", d / "mini.toml", "--no-rgbd", "--miss-prob", "1.0", "--out", out,
-               "--json", env=env)
+    r = run_cli("place", d / "mini.toml", "--no-rgbd", "--miss-prob", "1.0", "--out", out,
+                "--json", env=env)
     assert r.returncode == 4, r.stderr
     summary = json.loads(r.stdout)
     assert summary["status"] == "NOT_FOUND" and summary["cover_search_status"] == "NOT_FOUND"
     meta = json.loads((d / "p.csv.meta.json").read_text())
     assert meta["status"] == "NOT_FOUND"
-    r = _lpopt("place", d / "mini.toml", "--no-rgbd", "--miss-prob", "1.0", "--out", out, env=env)
+    r = run_cli("place", d / "mini.toml", "--no-rgbd", "--miss-prob", "1.0", "--out", out, env=env)
     assert r.returncode == 4 and "no safe cover factor" in r.stdout and "OPTIMAL" not in r.stdout
 
 
 # ------------------------------------------------------------------ 3. caches checked
 
 def _cached_scenario(d, env):
-    r = _lpopt("place", d / "mini.toml", "--no-rgbd", "--out", d / "p.csv", "--json", env=env)
+    r = run_cli("place", d / "mini.toml", "--no-rgbd", "--out", d / "p.csv", "--json", env=env)
     assert r.returncode == 0, r.stderr
     return json.loads(r.stdout)
 
@@ -133,11 +109,11 @@ def test_coverage_of_another_configuration_under_this_key_is_rebuilt(work):
     want = _cached_scenario(d, env)["n_selected"]
     cache = Path(env["LPOPT_CACHE_DIR"])
     no_rgbd = next(cache.glob("coverage-*-no_rgbd-*.npz"))
-    r = _lpopt("place", d / "mini.toml", "--rgbd", "--out", d / "q.csv", env=env)
+    r = run_cli("place", d / "mini.toml", "--rgbd", "--out", d / "q.csv", env=env)
     assert r.returncode == 0, r.stderr
     rgbd = next(cache.glob("coverage-*-rgbd-*.npz"))
     no_rgbd.write_bytes(rgbd.read_bytes())  # a valid file, stored under the wrong key
-    r = _lpopt("place", d / "mini.toml", "--no-rgbd", "--out", d / "p.csv", "--json", env=env)
+    r = run_cli("place", d / "mini.toml", "--no-rgbd", "--out", d / "p.csv", "--json", env=env)
     assert r.returncode == 0
     assert json.loads(r.stdout)["n_selected"] == want
     assert "ignoring coverage cache file" in r.stderr
@@ -151,7 +127,7 @@ def test_coverage_file_with_wrong_array_shape_is_rebuilt(work):
         data = {k: npz[k] for k in npz.files}
     data["extra__candidates_xy"] = data["extra__candidates_xy"][:5]
     np.savez_compressed(path, **data)
-    r = _lpopt("place", d / "mini.toml", "--no-rgbd", "--out", d / "p.csv", "--json", env=env)
+    r = run_cli("place", d / "mini.toml", "--no-rgbd", "--out", d / "p.csv", "--json", env=env)
     assert r.returncode == 0, r.stderr
     # caught by its content digest (issue 29) before its shapes are looked at
     assert json.loads(r.stdout)["n_selected"] == want and "digest" in r.stderr
@@ -194,17 +170,17 @@ def test_read_only_output_folder_is_one_line(work):
     try:
         if os.access(ro, os.W_OK):
             pytest.skip("running as a user that can write into read-only folders")
-        r = _lpopt("place", d / "mini.toml", "--no-rgbd", "--out", ro / "p.csv", env=env)
-        _one_error_line(r, str(ro))
+        r = run_cli("place", d / "mini.toml", "--no-rgbd", "--out", ro / "p.csv", env=env)
+        one_error_line(r, str(ro))
     finally:
         ro.chmod(0o700)
 
 
 def test_out_under_proc_is_one_line(work):
     d, env = work
-    r = _lpopt("place", d / "mini.toml", "--no-rgbd", "--out", "/proc/lpopt-test/p.csv",
-               env=env)
-    _one_error_line(r, "/proc")
+    r = run_cli("place", d / "mini.toml", "--no-rgbd", "--out", "/proc/lpopt-test/p.csv",
+                env=env)
+    one_error_line(r, "/proc")
 
 
 def test_full_disk_leaves_no_half_pair(tmp_path, monkeypatch):
@@ -267,7 +243,7 @@ def test_every_method_returns_a_placement_when_the_limit_strikes(method):
 # ------------------------------------------------------------------ 8. verify's input rules
 
 def _placed(d, env):
-    r = _lpopt("place", d / "mini.toml", "--no-rgbd", "--out", d / "p.csv", env=env)
+    r = run_cli("place", d / "mini.toml", "--no-rgbd", "--out", d / "p.csv", env=env)
     assert r.returncode == 0, r.stderr
     return (d / "p.csv").read_text().splitlines()
 
@@ -284,14 +260,14 @@ def test_verify_rejects_bad_placement_rows(work, edit, words):
     rows = _placed(d, env)
     bad = d / "bad.csv"
     bad.write_text("\n".join(edit(rows)) + "\n")
-    _one_error_line(_lpopt("verify", d / "mini.toml", bad, "--no-rgbd", env=env), *words)
+    one_error_line(run_cli("verify", d / "mini.toml", bad, "--no-rgbd", env=env), *words)
 
 
 def test_verify_warns_of_markers_outside_the_building(work):
     d, env = work
     outside = d / "out.csv"
     outside.write_text("x_m,y_m\n5.0,2.0\n-30.0,2.0\n")
-    r = _lpopt("verify", d / "mini.toml", outside, "--no-rgbd", "--json", env=env)
+    r = run_cli("verify", d / "mini.toml", outside, "--no-rgbd", "--json", env=env)
     assert r.returncode in (0, 3)
     assert json.loads(r.stdout)["n_markers_outside"] == 1
     assert "outside the free space" in r.stderr
@@ -300,8 +276,8 @@ def test_verify_warns_of_markers_outside_the_building(work):
 # ------------------------------------------------------------------ 9. small ones
 
 def test_usage_error_is_one_line():
-    _one_error_line(_lpopt("place"), "Missing argument")
-    _one_error_line(_lpopt("solve", "scp41", "--bogus"), "--bogus")
+    one_error_line(run_cli("place"), "Missing argument")
+    one_error_line(run_cli("solve", "scp41", "--bogus"), "--bogus")
 
 
 def test_rail_file_named_scp_is_read_as_rail(tmp_path):
@@ -314,4 +290,4 @@ def test_zero_trajectories_is_an_error_not_an_optimum(work):
     d, env = work
     (d / "zero.toml").write_text('name = "z"\n[floorplan]\nkind = "corridor"\n'
                                  'length_m = 10.0\n[trajectories]\nkind = "rooms"\ncount = 0\n')
-    _one_error_line(_lpopt("place", d / "zero.toml", "--out", d / "z.csv", env=env), "count")
+    one_error_line(run_cli("place", d / "zero.toml", "--out", d / "z.csv", env=env), "count")

@@ -9,11 +9,9 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
-import textwrap
 
 import pytest
+from _helpers import one_error_line, run_cli, run_process
 
 from lpopt.checks import (
     COVER_N_LIMIT,
@@ -26,6 +24,7 @@ from lpopt.config import CameraConfig, NoiseConfig, RgbdConfig
 from lpopt.errors import InputError
 from lpopt.orlib import read_orlib
 from lpopt.scenario import load_scenario
+from lpopt.solvers import METHODS
 
 try:
     import resource
@@ -41,21 +40,12 @@ def _limit():
         resource.setrlimit(resource.RLIMIT_AS, (_AS_LIMIT, _AS_LIMIT))
 
 
-def _lpopt(args, tmp_path, env_extra=None, limit=True, timeout=120):
-    env = dict(os.environ)
+def _limited(args, tmp_path, env_extra=None):
+    """``lpopt ARGS`` in a real process under the address-space limit, in ``tmp_path``."""
+    env = {k: v for k, v in os.environ.items() if k != MAX_MEMORY_ENV}
     env["LPOPT_CACHE_DIR"] = str(tmp_path / "cache")
-    env.pop(MAX_MEMORY_ENV, None)
-    env.update(env_extra or {})
-    return subprocess.run([sys.executable, "-m", "lpopt", *args], env=env, cwd=tmp_path,
-                          capture_output=True, text=True, timeout=timeout,
-                          preexec_fn=_limit if limit else None)
-
-
-def _one_error_line(res) -> str:
-    lines = res.stderr.strip().splitlines()
-    assert res.returncode == 2, res.stderr[-2000:]
-    assert len(lines) == 1 and lines[0].startswith("lpopt: error: "), res.stderr[-2000:]
-    return lines[0]
+    return run_process(*args, env=env, env_extra=env_extra, cwd=tmp_path, timeout=120,
+                       preexec_fn=_limit)
 
 
 # --- an OR-Library header with m = 1e11 --------------------------------------------------
@@ -69,15 +59,15 @@ def test_huge_orlib_header_is_one_line(tmp_path, name, text):
     (tmp_path / name).write_text(text)
     with pytest.raises(InputError, match=name):
         read_orlib(tmp_path / name)
-    line = _one_error_line(_lpopt(["solve", name], tmp_path))
+    line = one_error_line(_limited(["solve", name], tmp_path))
     assert name in line
 
 
 # --- lpopt solve --cover 99999999999999999999 ---------------------------------------------
 
 def test_huge_cover_is_one_line(tmp_path):
-    line = _one_error_line(_lpopt(["solve", "scp41", "--cover", "99999999999999999999"],
-                                  tmp_path))
+    line = one_error_line(_limited(["solve", "scp41", "--cover", "99999999999999999999"],
+                                   tmp_path))
     assert "--cover" in line and str(MAX_COVER_N) in line
 
 
@@ -102,8 +92,8 @@ def test_check_cover_n_upper_bound():
 def test_scenario_too_big_for_memory_is_one_line(tmp_path, section, key, value, limit_gb):
     scen = tmp_path / "big.toml"
     scen.write_text(f'name = "big"\n[{section}]\n{key} = {value}\n')
-    line = _one_error_line(_lpopt(["coverage", str(scen), "--out", "c.npz"], tmp_path,
-                                  env_extra={MAX_MEMORY_ENV: limit_gb}))
+    line = one_error_line(_limited(["coverage", scen, "--out", "c.npz"], tmp_path,
+                                   env_extra={MAX_MEMORY_ENV: limit_gb}))
     assert key in line and ("GiB" in line or "MiB" in line) and MAX_MEMORY_ENV in line, line
     assert not (tmp_path / "c.npz").exists()
 
@@ -141,22 +131,26 @@ def test_absurd_noise_in_a_scenario_file(tmp_path):
 
 # --- a failing ilp under --json ----------------------------------------------------------
 
-_FAILING_ILP = textwrap.dedent("""
-    import sys
-    from lpopt.solvers import METHODS
-    def boom(problem, **kwargs):
-        raise RuntimeError("solver exploded\\nsecond line of the message")
-    object.__setattr__(METHODS["ilp"], "func", boom)
-    from lpopt.cli import main
-    main(sys.argv[1:])
-""")
+def _boom(problem, **kwargs):
+    raise RuntimeError("solver exploded\nsecond line of the message")
+
+
+@pytest.fixture()
+def exploding_ilp():
+    """``METHODS["ilp"]`` raises a two-line RuntimeError while the test runs."""
+    entry = METHODS["ilp"]
+    func = entry.func
+    object.__setattr__(entry, "func", _boom)  # a frozen registry entry, restored below
+    try:
+        yield
+    finally:
+        object.__setattr__(entry, "func", func)
 
 
 @pytest.mark.parametrize("verbose", [False, True])
-def test_failing_ilp_prints_no_traceback(tmp_path, verbose):
+def test_failing_ilp_prints_no_traceback(tmp_path, verbose, exploding_ilp):
     args = (["-vv"] if verbose else []) + ["solve", "scp41", "--method", "ilp", "--json"]
-    res = subprocess.run([sys.executable, "-c", _FAILING_ILP, *args], capture_output=True,
-                         text=True, timeout=120, cwd=tmp_path)
+    res = run_cli(*args, cwd=tmp_path)
     assert res.returncode == 1, res.stderr
     payload = json.loads(res.stdout)
     assert payload["status"].lower() == "error"

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import json
 import logging
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 import shapely
+from _helpers import run_cli
 
 from lpopt.config import CameraConfig
 from lpopt.errors import InputError
@@ -18,11 +17,6 @@ from lpopt.geometry.generate import FAMILIES, WALL_THICKNESS_M, generate_plan
 from lpopt.scenario import build_environment, load_floorplan, load_scenario
 
 CASES = [(f, s, seed) for f in FAMILIES for s, seed in ((1000, 0), (3000, 7))]
-
-
-def _lpopt(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "lpopt", *map(str, args)], capture_output=True,
-                          text=True, cwd=cwd, timeout=600)
 
 
 def _non_circulation(plan):
@@ -152,7 +146,7 @@ def test_scenario_kind_generated_matches_the_cli_file(tmp_path):
         ("mall", 3000.0, 9)
     plan = load_floorplan(scen.floorplan)
     out = tmp_path / "mall.geojson"
-    res = _lpopt("generate", "mall", "--size", 3000, "--seed", 9, "--out", out, "--json")
+    res = run_cli("generate", "mall", "--size", 3000, "--seed", 9, "--out", out, "--json")
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
     assert summary["n_walls"] == len(plan.walls) and summary["n_rooms"] == plan.n_rooms
@@ -176,11 +170,11 @@ def test_scenario_keys_are_validated(tmp_path, floorplan, match):
 
 
 def test_cli_errors_are_one_line_exit_2(tmp_path):
-    res = _lpopt("generate", "office", "--size", 10, "--out", tmp_path / "x.geojson")
+    res = run_cli("generate", "office", "--size", 10, "--out", tmp_path / "x.geojson")
     assert res.returncode == 2
     assert res.stderr.strip().count("\n") == 0 and "size_m2 (--size)" in res.stderr
     assert not (tmp_path / "x.geojson").exists()
-    res = _lpopt("generate", "castle", "--out", tmp_path / "x.geojson")
+    res = run_cli("generate", "castle", "--out", tmp_path / "x.geojson")
     assert res.returncode == 2
 
 
@@ -191,8 +185,8 @@ def test_generated_office_end_to_end_place_greedy(tmp_path):
     assert env.plan.n_rooms >= 10 and len(env.trajectories) == 10
     assert {t.start_room for t in env.trajectories} != {-1}
     out = tmp_path / "placement.csv"
-    res = _lpopt("place", path, "--method", "greedy", "--no-rgbd", "--no-cache", "--out", out,
-                 "--json", cwd=tmp_path)
+    res = run_cli("place", path, "--method", "greedy", "--no-rgbd", "--no-cache", "--out", out,
+                  "--json", cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     summary = json.loads(res.stdout)
     assert summary["n_candidates"] == env.n_candidates and summary["n_clauses"] > 0

@@ -7,16 +7,13 @@ small L-shaped GeoJSON building written here: a 40 m hall and a 40 m wing, 3 m w
 from __future__ import annotations
 
 import json
-import os
 import re
-import subprocess
-import sys
 from itertools import combinations
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from _helpers import run_cli
 
 from lpopt.coverage import (
     ClauseJob,
@@ -66,14 +63,6 @@ def _write_scenario(folder, extra="", name="ell"):
                     '[trajectories]\nkind = "waypoints"\npath = "paths.csv"\n'
                     '[rgbd]\nenabled = false\n' + extra)
     return path
-
-
-def _lpopt(*args, cwd, env_extra=None):
-    root = str(Path(__file__).resolve().parents[1])  # this checkout's lpopt, from any cwd
-    env = {**os.environ, **(env_extra or {}),
-           "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
-    return subprocess.run([sys.executable, "-m", "lpopt", *map(str, args)], cwd=cwd,
-                          capture_output=True, text=True, env=env)
 
 
 @pytest.fixture(scope="module")
@@ -133,7 +122,7 @@ def test_a_path_leaving_the_free_space_is_refused_naming_it_and_the_point(tmp_pa
     path = _write_scenario(tmp_path)
     (tmp_path / "paths.csv").write_text("trajectory,x_m,y_m\nshort_cut,38,1.5\nshort_cut,"
                                         "1.5,1.5\nshort_cut,10,10\n")
-    r = _lpopt("place", path, "--out", tmp_path / "p.csv", cwd=tmp_path)
+    r = run_cli("place", path, "--out", tmp_path / "p.csv", cwd=tmp_path)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "short_cut" in lines[0]
@@ -161,20 +150,20 @@ def test_odometry_timestamps_set_the_speed_and_order(tmp_path):
 def test_waypoint_verify_end_to_end(ell):
     """Criterion: a waypoint CSV with right-angle corners imports and verifies."""
     tmp_path, path, cache = ell
-    r = _lpopt("place", path, "--out", tmp_path / "p.csv", "--json", cwd=tmp_path,
-               env_extra=cache)
+    r = run_cli("place", path, "--out", tmp_path / "p.csv", "--json", cwd=tmp_path,
+                env_extra=cache)
     assert r.returncode == 0, r.stderr
     placed = json.loads(r.stdout)
     assert placed["status"] == "OPTIMAL" and placed["n_selected"] >= 1
-    r = _lpopt("verify", path, tmp_path / "p.csv", "--json", cwd=tmp_path, env_extra=cache)
+    r = run_cli("verify", path, tmp_path / "p.csv", "--json", cwd=tmp_path, env_extra=cache)
     assert r.returncode == 0, r.stderr
     res = json.loads(r.stdout)
     assert res["n_trajectories"] == 3 and res["n_violating"] == 0
     assert res["max_uncertainty_m"] <= res["xi_m"]
     # without the markers the long paths exceed xi: the verification is not vacuous
     (tmp_path / "none.csv").write_text("candidate,x_m,y_m\n")
-    r = _lpopt("verify", path, tmp_path / "none.csv", "--json", "--force", cwd=tmp_path,
-               env_extra=cache)
+    r = run_cli("verify", path, tmp_path / "none.csv", "--json", "--force", cwd=tmp_path,
+                env_extra=cache)
     assert r.returncode == 3 and json.loads(r.stdout)["n_violating"] >= 2
 
 
@@ -209,7 +198,7 @@ def test_a_candidate_outside_the_free_space_names_file_and_row(tmp_path):
     path = _write_scenario(tmp_path, '[candidates]\nkind = "file"\npath = "cands.csv"\n')
     with pytest.raises(InputError, match=r"cands.csv' line 3: \(10.000, 10.000\) m is outside"):
         build_environment(load_scenario(path))
-    r = _lpopt("place", path, "--out", tmp_path / "p.csv", cwd=tmp_path)
+    r = run_cli("place", path, "--out", tmp_path / "p.csv", cwd=tmp_path)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
     assert "cands.csv" in r.stderr and "line 3" in r.stderr
 
@@ -230,8 +219,8 @@ def test_fixed_markers_are_placed_free_and_only_the_missing_ones_are_added(ell):
     xy = np.clip(xy, 0.25, None)
     pd.DataFrame({"x_m": xy[:, 0], "y_m": xy[:, 1]}).to_csv(tmp_path / "fixed.csv",
                                                             index=False)
-    r = _lpopt("place", path, "--fixed", tmp_path / "fixed.csv", "--out", tmp_path / "pf.csv",
-               "--json", cwd=tmp_path, env_extra=cache)
+    r = run_cli("place", path, "--fixed", tmp_path / "fixed.csv", "--out", tmp_path / "pf.csv",
+                "--json", cwd=tmp_path, env_extra=cache)
     assert r.returncode == 0, r.stderr
     res = json.loads(r.stdout)
     assert res["n_fixed_given"] == len(keep) and res["n_fixed_new_candidates"] == len(keep)
@@ -248,7 +237,7 @@ def test_fixed_markers_are_placed_free_and_only_the_missing_ones_are_added(ell):
     scen_f = load_scenario(path).replace(candidates={"fixed_path": str(tmp_path / "fixed.csv")})
     cov_f = _coverage(scen_f, ell)  # what the CLI built: from the cache
     assert check_feasible(cov_f.problem, out["candidate"].to_numpy()).ok
-    r = _lpopt("verify", path, tmp_path / "pf.csv", "--json", cwd=tmp_path, env_extra=cache)
+    r = run_cli("verify", path, tmp_path / "pf.csv", "--json", cwd=tmp_path, env_extra=cache)
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["n_violating"] == 0
     assert len(read_placement_csv(tmp_path / "pf.csv", candidates_xy=env.candidates)) == len(out)
@@ -276,8 +265,8 @@ def test_fixed_markers_exact_against_brute_force():
 def test_a_fixed_marker_outside_the_building_is_one_line(tmp_path):
     path = _write_scenario(tmp_path)
     (tmp_path / "fixed.csv").write_text("x_m,y_m\n2,1\n15,15\n")
-    r = _lpopt("place", path, "--fixed", tmp_path / "fixed.csv", "--out", tmp_path / "p.csv",
-               cwd=tmp_path)
+    r = run_cli("place", path, "--fixed", tmp_path / "fixed.csv", "--out", tmp_path / "p.csv",
+                cwd=tmp_path)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
     assert "fixed-marker CSV" in r.stderr and "line 3" in r.stderr
     assert not (tmp_path / "p.csv").exists()
@@ -320,8 +309,8 @@ def test_zones_from_toml_and_verify_uses_the_same_per_step_bound(ell):
     path = _write_scenario(tmp_path, '[[zones]]\nroom = "wing"\nxi_m = 0.3\n', name="zoned")
     scen = load_scenario(path)
     assert scen.zones[0].room == "wing" and scen.zones[0].xi_m == 0.3
-    r = _lpopt("place", path, "--out", tmp_path / "pz.csv", "--json", cwd=tmp_path,
-               env_extra=cache)
+    r = run_cli("place", path, "--out", tmp_path / "pz.csv", "--json", cwd=tmp_path,
+                env_extra=cache)
     assert r.returncode == 0, r.stderr
     n_zoned = json.loads(r.stdout)["n_selected"]
     plain = load_scenario(base)
@@ -337,13 +326,13 @@ def test_zones_from_toml_and_verify_uses_the_same_per_step_bound(ell):
     assert res_plain_on_zoned.n_violating >= 1  # verify applies the wing's 0.3 m
     v = res_plain_on_zoned.violations()[0]
     assert v["xi_m"] == 0.3 and v["uncertainty_m"] > 0.3
-    r = _lpopt("verify", path, tmp_path / "pz.csv", "--json", cwd=tmp_path, env_extra=cache)
+    r = run_cli("verify", path, tmp_path / "pz.csv", "--json", cwd=tmp_path, env_extra=cache)
     assert r.returncode == 0 and json.loads(r.stdout)["n_violating"] == 0
 
 
 def test_bad_zone_is_one_line(tmp_path):
     path = _write_scenario(tmp_path, '[[zones]]\nroom = "attic"\nxi_m = 0.3\n')
-    r = _lpopt("place", path, "--out", tmp_path / "p.csv", cwd=tmp_path)
+    r = run_cli("place", path, "--out", tmp_path / "p.csv", cwd=tmp_path)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
     assert "attic" in r.stderr and "hall" in r.stderr
     path = _write_scenario(tmp_path, '[[zones]]\npolygon = [[0, 0], [1, 1]]\nxi_m = 0.3\n')

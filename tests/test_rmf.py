@@ -5,15 +5,13 @@ from __future__ import annotations
 import functools
 import json
 import math
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import shapely
 import yaml
+from _helpers import run_cli
 from shapely.geometry import MultiLineString, Polygon
 
 import lpopt
@@ -327,11 +325,9 @@ def test_error_level_without_lanes_names_file_and_level(tmp_path):
 
 def test_cli_place_greedy_on_an_rmf_lanes_scenario(tmp_path):
     toml = _scenario(tmp_path, "hotel", "L1", count=20)
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "LPOPT_CACHE_DIR": str(tmp_path / "cache")}
     out = tmp_path / "p.csv"
-    r = subprocess.run([sys.executable, "-m", "lpopt", "place", str(toml), "--method", "greedy",
-                        "--no-rgbd", "--out", str(out), "--json"], capture_output=True,
-                       text=True, env=env, timeout=600, cwd=tmp_path)
+    r = run_cli("place", toml, "--method", "greedy", "--no-rgbd", "--out", out, "--json",
+                env_extra={"LPOPT_CACHE_DIR": tmp_path / "cache"}, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     res = json.loads(r.stdout)
     assert res["method"] == "greedy" and res["status"] == "FEASIBLE"

@@ -5,11 +5,10 @@ from __future__ import annotations
 import json
 import logging
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from _helpers import run_cli
 
 from lpopt.problem import CoverageProblem, check_feasible
 from lpopt.problem_io import save_problem
@@ -42,9 +41,8 @@ def test_every_method_solves_at_every_log_level(method, level, caplog):
 def test_cli_verbosity_keeps_json_and_status(method, flag, tmp_path):
     path = tmp_path / "p.npz"
     save_problem(path, _problem())
-    args = [sys.executable, "-m", "lpopt", *([flag] if flag else []), "solve", str(path),
-            "--method", method, "--seed", "0", "--json"]
-    r = subprocess.run(args, capture_output=True, text=True)
+    r = run_cli(*([flag] if flag else []), "solve", path, "--method", method, "--seed", 0,
+                "--json")
     assert r.returncode == 0, r.stderr
     d = json.loads(r.stdout)
     want = solve(_problem(), method, seed=0)
@@ -58,8 +56,7 @@ def test_place_with_debug_logging(tmp_path):
     scen.write_text('name = "mini"\n[floorplan]\nkind = "corridor"\nlength_m = 15.0\n'
                     '[trajectories]\nkind = "straight"\ncount = 6\n')
     env = {**os.environ, "LPOPT_CACHE_DIR": str(tmp_path / "cache")}
-    r = subprocess.run([sys.executable, "-m", "lpopt", "-vv", "place", str(scen), "--no-rgbd",
-                        "--out", str(tmp_path / "x.csv"), "--json"],
-                       capture_output=True, text=True, env=env)
+    r = run_cli("-vv", "place", scen, "--no-rgbd", "--out", tmp_path / "x.csv", "--json",
+                env=env)
     assert r.returncode == 0, r.stderr[-2000:]
     assert json.loads(r.stdout)["status"] == "OPTIMAL"
