@@ -31,12 +31,14 @@ from lpopt.problem import CoverageProblem
 
 __all__ = ["Ran", "run_cli", "run_process", "one_error_line", "brute_force",
            "brute_force_budget", "random_problem", "MINI_CORRIDOR", "corridor_toml", "ROOT",
-           "ORLIB"]
+           "ORLIB", "EXAMPLE_PLAN"]
 
 #: The checkout (the folder holding ``lpopt/`` and ``tests/``).
 ROOT = Path(__file__).resolve().parents[1]
 #: The OR-Library files of the tests (see their README.md).
 ORLIB = ROOT / "tests" / "data" / "orlib"
+#: The example office GeoJSON of the README (the ``example_plan`` fixture loads it).
+EXAMPLE_PLAN = ROOT / "experiments" / "example_plan.geojson"
 
 
 # ------------------------------------------------------------------ the command line

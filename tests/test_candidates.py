@@ -18,12 +18,6 @@ from lpopt.geometry import (
     sda_inscribed_radius,
     sda_polygon,
 )
-from lpopt.scenario import build_environment
-
-
-@pytest.fixture(scope="session")
-def willow_env():
-    return build_environment("willow")
 
 
 @pytest.mark.parametrize("near,far,beta", [(0.3, 1.7, 30.0), (0.0, 1.0, 20.0), (0.8, 1.2, 45.0),

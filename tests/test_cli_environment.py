@@ -77,7 +77,8 @@ def test_error_corrupt_pgm(tmp_path):
     (tmp_path / "m.yaml").write_text("image: m.pgm\nresolution: 0.1\norigin: [0, 0, 0]\n")
     (tmp_path / "m.pgm").write_bytes(b"P5\n100 100\n255\n" + bytes(50))
     out = tmp_path / "x.png"
-    r = run_cli("plot", str(_scenario(tmp_path, 'kind = "ros_map"\npath = "m.yaml"')), "--out", str(out))
+    r = run_cli("plot", str(_scenario(tmp_path, 'kind = "ros_map"\npath = "m.yaml"')), "--out",
+                str(out))
     _one_error_line(r, "m.pgm", "truncated")
     assert not out.exists()
 

@@ -21,7 +21,6 @@ from lpopt.coverage import CoverageResult
 from lpopt.scenario import build_environment, load_scenario
 
 
-
 @pytest.fixture(scope="module")
 def work(tmp_path_factory):
     """A folder with a cache, an exact n = 1 corridor placement (9 markers) and a thin one."""

@@ -4,17 +4,17 @@ from __future__ import annotations
 
 import dataclasses
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import EXAMPLE_PLAN
 import shapely
 from scipy import stats
 from shapely.geometry import box
 
 from lpopt.checks import check_memory
 from lpopt.errors import InputError
-from lpopt.geometry import FloorPlan, Room, kinematic_residual, load_geojson
+from lpopt.geometry import FloorPlan, Room, kinematic_residual
 from lpopt.geometry.trajectories import (
     check_in_free_space,
     room_reachability,
@@ -29,42 +29,35 @@ from lpopt.scenario import (
     unreachable_rooms,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
-EXAMPLE = ROOT / "experiments" / "example_plan.geojson"
 TURN = 1.0
 
 
 @pytest.fixture(scope="module")
-def office():
-    return load_geojson(EXAMPLE)
-
-
-@pytest.fixture(scope="module")
-def routes(office):
-    return route_trajectories(office, seed=2, max_turn_rate_radps=TURN)
+def routes(example_plan):
+    return route_trajectories(example_plan, seed=2, max_turn_rate_radps=TURN)
 
 
 def _pair(plan, t):
     return plan.rooms[t.start_room].name, plan.rooms[t.end_room].name
 
 
-def test_one_path_per_ordered_reachable_pair(office, routes):
-    reach = room_reachability(office)["reachable"]
+def test_one_path_per_ordered_reachable_pair(example_plan, routes):
+    reach = room_reachability(example_plan)["reachable"]
     want = {(a, b) for a in reach for b in reach if a != b}
-    got = [_pair(office, t) for t in routes]
+    got = [_pair(example_plan, t) for t in routes]
     assert len(got) == len(want) == 30 and set(got) == want
     for k, t in enumerate(routes):
         m = re.fullmatch(r"routes-(\d{4}) (\S+)->(\S+)", t.name)
-        assert m and int(m[1]) == k and (m[2], m[3]) == _pair(office, t)
+        assert m and int(m[1]) == k and (m[2], m[3]) == _pair(example_plan, t)
         # the path really starts and ends in its pair's rooms (shapely, not room_of)
         first, last = shapely.points(t.xy[[0, -1]])
-        assert office.rooms[t.start_room].polygon.covers(first)
-        assert office.rooms[t.end_room].polygon.covers(last)
+        assert example_plan.rooms[t.start_room].polygon.covers(first)
+        assert example_plan.rooms[t.end_room].polygon.covers(last)
 
 
-def test_every_route_keeps_clearance_turn_rate_and_the_motion_model(office, routes):
-    check_in_free_space(office, routes)
-    boundary = office.free.boundary
+def test_every_route_keeps_clearance_turn_rate_and_the_motion_model(example_plan, routes):
+    check_in_free_space(example_plan, routes)
+    boundary = example_plan.free.boundary
     for t in routes:
         assert np.abs(t.omega).max() <= TURN
         assert shapely.distance(shapely.points(t.xy), boundary).min() >= 0.3 - 1e-9
@@ -72,20 +65,20 @@ def test_every_route_keeps_clearance_turn_rate_and_the_motion_model(office, rout
         assert np.allclose(t.v, 0.6)  # no speed jitter by default
 
 
-def test_copies_walk_each_pair_that_often_with_different_cells(office):
-    trajs = route_trajectories(office, copies=2, seed=5)
-    pairs = [_pair(office, t) for t in trajs]
+def test_copies_walk_each_pair_that_often_with_different_cells(example_plan):
+    trajs = route_trajectories(example_plan, copies=2, seed=5)
+    pairs = [_pair(example_plan, t) for t in trajs]
     assert len(trajs) == 60 and all(pairs.count(p) == 2 for p in set(pairs))
     # the two copies of a pair start or end at different cells (the lateral variation)
     by_pair: dict = {}
     for t in trajs:
-        by_pair.setdefault(_pair(office, t), []).append(t)
+        by_pair.setdefault(_pair(example_plan, t), []).append(t)
     assert all(not np.allclose(a.xy[[0, -1]], b.xy[[0, -1]]) for a, b in by_pair.values())
 
 
-def test_speed_jitter_draws_a_speed_per_path_within_its_bounds(office):
+def test_speed_jitter_draws_a_speed_per_path_within_its_bounds(example_plan):
     jit = 0.3
-    trajs = route_trajectories(office, copies=2, seed=7, speed_jitter=jit,
+    trajs = route_trajectories(example_plan, copies=2, seed=7, speed_jitter=jit,
                                max_turn_rate_radps=TURN)
     speeds = np.array([t.v[0] for t in trajs])
     assert len(trajs) == 60
@@ -101,21 +94,21 @@ def test_speed_jitter_draws_a_speed_per_path_within_its_bounds(office):
     assert stats.kstest(u, stats.uniform(loc=-jit, scale=2 * jit).cdf).pvalue > 0.01
 
 
-def test_routes_are_seeded(office, routes):
-    again = route_trajectories(office, seed=2, max_turn_rate_radps=TURN)
-    other = route_trajectories(office, seed=3, max_turn_rate_radps=TURN)
+def test_routes_are_seeded(example_plan, routes):
+    again = route_trajectories(example_plan, seed=2, max_turn_rate_radps=TURN)
+    other = route_trajectories(example_plan, seed=3, max_turn_rate_radps=TURN)
     assert all(np.array_equal(a.xy, b.xy) for a, b in zip(routes, again))
     assert [t.name for t in other] == [t.name for t in routes]  # the same pairs, in order
     assert sum(np.array_equal(a.xy[0], b.xy[0]) for a, b in zip(routes, other)) < 5
 
 
-def test_iid_routes_draw_pairs_with_replacement(office):
-    trajs = route_trajectories(office, seed=4, sampling="iid")
-    pairs = [_pair(office, t) for t in trajs]
+def test_iid_routes_draw_pairs_with_replacement(example_plan):
+    trajs = route_trajectories(example_plan, seed=4, sampling="iid")
+    pairs = [_pair(example_plan, t) for t in trajs]
     assert len(trajs) == 30  # as many as the design
     assert len(set(pairs)) < 30  # drawn: some pair twice, some never (at this seed)
     assert all(t.name.startswith(f"routes-{k:04d} ") for k, t in enumerate(trajs))
-    check_in_free_space(office, trajs)
+    check_in_free_space(example_plan, trajs)
 
 
 def test_unreachable_rooms_are_left_out(caplog):
@@ -132,11 +125,11 @@ def test_unreachable_rooms_are_left_out(caplog):
     assert unreachable_rooms(plan, cfg) == ("c",)
 
 
-def test_bad_inputs_name_the_key(office):
+def test_bad_inputs_name_the_key(example_plan):
     with pytest.raises(InputError, match="copies must be an integer >= 1, got 0"):
-        route_trajectories(office, copies=0)
+        route_trajectories(example_plan, copies=0)
     with pytest.raises(InputError, match=r"speed_jitter must be a number in \[0, 0.5\], got 0.6"):
-        route_trajectories(office, speed_jitter=0.6)
+        route_trajectories(example_plan, speed_jitter=0.6)
     with pytest.raises(InputError, match=r"\[trajectories\] speed_jitter must be <= 0.5"):
         TrajectoriesConfig(kind="routes", speed_jitter=0.7)
     with pytest.raises(InputError, match=r"speed_jitter = 0.1 applies to kind = 'rooms' or "
@@ -146,17 +139,17 @@ def test_bad_inputs_name_the_key(office):
 
 def _scenario(tmp_path, **traj) -> Scenario:
     return scenario_from_mapping({"name": "r", "floorplan": {"kind": "geojson",
-                                                             "path": str(EXAMPLE)},
+                                                             "path": str(EXAMPLE_PLAN)},
                                   "trajectories": {"kind": "routes", **traj}},
                                  source="test", base_dir=tmp_path)
 
 
-def test_scenario_routes_ignore_count(tmp_path, office, routes):
+def test_scenario_routes_ignore_count(tmp_path, example_plan, routes):
     scen = _scenario(tmp_path, count=5, seed=2, copies=1)
-    trajs = make_trajectories(office, scen.trajectories, scen.robot)
+    trajs = make_trajectories(example_plan, scen.trajectories, scen.robot)
     assert len(trajs) == 30  # count is ignored: pairs x copies
     assert all(np.array_equal(a.xy, b.xy) and a.name == b.name for a, b in zip(trajs, routes))
-    jit = make_trajectories(office, dataclasses.replace(scen.trajectories, speed_jitter=0.2),
+    jit = make_trajectories(example_plan, dataclasses.replace(scen.trajectories, speed_jitter=0.2),
                             scen.robot)
     assert len({t.v[0] for t in jit}) == 30
 

@@ -8,13 +8,11 @@ from __future__ import annotations
 
 import logging
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
-from lpopt.geometry import load_geojson
 from lpopt.geometry.rmf import WALL_THICKNESS_M, load_rmf_building
 from lpopt.geometry.rosmap import clean_free_mask
 from lpopt.geometry.trajectories import (
@@ -23,13 +21,6 @@ from lpopt.geometry.trajectories import (
     route_trajectories,
     waypoint_trajectories,
 )
-
-EXAMPLE = Path(__file__).resolve().parents[1] / "experiments" / "example_plan.geojson"
-
-
-@pytest.fixture(scope="module")
-def office():
-    return load_geojson(EXAMPLE)
 
 
 def _warnings(caplog, pattern: str) -> list[re.Match]:
@@ -121,33 +112,33 @@ def test_waypoint_copies_without_jitter_are_a_warning(tmp_path, caplog):
 # -- rooms never visited ----------------------------------------------------------------------
 
 
-def test_unvisited_rooms_are_a_warning_naming_count_and_rooms(office, caplog):
+def test_unvisited_rooms_are_a_warning_naming_count_and_rooms(example_plan, caplog):
     with caplog.at_level(logging.INFO, logger="lpopt"):
-        trajs = room_trajectories(office, count=2, seed=4)
+        trajs = room_trajectories(example_plan, count=2, seed=4)
     (m,) = _warnings(caplog, r"(\d+) of (\d+) reachable rooms are never visited .*: (.*)$")
     seen = {t.start_room for t in trajs} | {t.end_room for t in trajs}
-    missed = [r.name for i, r in enumerate(office.rooms) if i not in seen]
-    assert int(m[1]) == len(missed) >= 2 and int(m[2]) == office.n_rooms
+    missed = [r.name for i, r in enumerate(example_plan.rooms) if i not in seen]
+    assert int(m[1]) == len(missed) >= 2 and int(m[2]) == example_plan.n_rooms
     assert m[3].split(", ") == missed
 
 
-def test_every_room_visited_is_quiet(office, caplog):
+def test_every_room_visited_is_quiet(example_plan, caplog):
     with caplog.at_level(logging.INFO, logger="lpopt"):
-        trajs = room_trajectories(office, count=120, seed=4)
-        routes = route_trajectories(office, seed=4)
+        trajs = room_trajectories(example_plan, count=120, seed=4)
+        routes = route_trajectories(example_plan, seed=4)
     assert {t.start_room for t in trajs} | {t.end_room for t in trajs} == \
-        set(range(office.n_rooms))
-    assert len(routes) == office.n_rooms * (office.n_rooms - 1)
+        set(range(example_plan.n_rooms))
+    assert len(routes) == example_plan.n_rooms * (example_plan.n_rooms - 1)
     assert not [r for r in caplog.records if r.levelno >= logging.WARNING]
 
 
 # -- rejected draws and skipped routes --------------------------------------------------------
 
 
-def test_many_rejected_room_draws_are_a_warning_with_counts(office, caplog):
+def test_many_rejected_room_draws_are_a_warning_with_counts(example_plan, caplog):
     # a 0.5 rad/s turn-rate bound: most room paths through the office's doors break it
     with caplog.at_level(logging.INFO, logger="lpopt"):
-        trajs = room_trajectories(office, count=20, seed=3, max_turn_rate_radps=0.5)
+        trajs = room_trajectories(example_plan, count=20, seed=3, max_turn_rate_radps=0.5)
     assert len(trajs) == 20
     (m,) = _warnings(caplog, r"room trajectories on .*: (\d+) of (\d+) draws rejected "
                              r"\((\d+)%: (.*)\)")
@@ -158,17 +149,18 @@ def test_many_rejected_room_draws_are_a_warning_with_counts(office, caplog):
     assert sum(parts.values()) == n_rej and parts.get("turn rate", 0) > 0
 
 
-def test_skipped_routes_are_a_warning_with_counts(office, caplog):
+def test_skipped_routes_are_a_warning_with_counts(example_plan, caplog):
     with caplog.at_level(logging.INFO, logger="lpopt"):
-        trajs = route_trajectories(office, seed=3, max_turn_rate_radps=0.5, max_tries=2)
+        trajs = route_trajectories(example_plan, seed=3, max_turn_rate_radps=0.5, max_tries=2)
     (m,) = _warnings(caplog, r"(\d+) of (\d+) paths skipped \((\d+) of (\d+) room pairs\) "
                              r"after 2 draws each \((.*)\): (.*)$")
-    n_pairs = office.n_rooms * (office.n_rooms - 1)
+    n_pairs = example_plan.n_rooms * (example_plan.n_rooms - 1)
     assert int(m[2]) == int(m[4]) == n_pairs
     assert int(m[1]) == int(m[3]) == n_pairs - len(trajs) > 0
     kinds = dict((k, int(n)) for n, k in (p.split(" ", 1) for p in m[5].split(", ")))
     assert sum(kinds.values()) == int(m[1])
-    made = {(office.rooms[t.start_room].name, office.rooms[t.end_room].name) for t in trajs}
+    names = [r.name for r in example_plan.rooms]
+    made = {(names[t.start_room], names[t.end_room]) for t in trajs}
     for pair in m[6].removesuffix(" ...").split("; "):
         assert tuple(pair.split("->")) not in made
 

@@ -8,15 +8,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import ROOT
 import yaml
 from scipy import stats
 
 from lpopt.errors import InputError
-from lpopt.geometry import corridor, load_geojson
+from lpopt.geometry import corridor
 from lpopt.geometry.rmf import load_rmf_building
 from lpopt.geometry.trajectories import (
     _PlanningGrid,
@@ -28,14 +28,6 @@ from lpopt.geometry.trajectories import (
     waypoint_trajectories,
 )
 from lpopt.scenario import TrajectoriesConfig, load_floorplan, load_scenario, make_trajectories
-
-ROOT = Path(__file__).resolve().parents[1]
-EXAMPLE = ROOT / "experiments" / "example_plan.geojson"
-
-
-@pytest.fixture(scope="module")
-def office():
-    return load_geojson(EXAMPLE)
 
 
 def _same(a, b) -> bool:
@@ -123,44 +115,44 @@ def _start_cells(monkeypatch, plan, **kw):
     return trajs, per_room
 
 
-def test_iid_room_starts_are_not_restricted_to_a_pool(office, monkeypatch):
+def test_iid_room_starts_are_not_restricted_to_a_pool(example_plan, monkeypatch):
     n, pool = 300, 8
-    iid, cells = _start_cells(monkeypatch, office, count=n, seed=3, starts_per_room=pool,
+    iid, cells = _start_cells(monkeypatch, example_plan, count=n, seed=3, starts_per_room=pool,
                               sampling="iid")
     assert len(iid) == n
-    check_in_free_space(office, iid)
-    assert sum(len(c) for c in cells.values()) > pool * office.n_rooms
+    check_in_free_space(example_plan, iid)
+    assert sum(len(c) for c in cells.values()) > pool * example_plan.n_rooms
     assert min(len(c) for c in cells.values()) > pool
     # the default design starts from a pool of at most `pool` cells per room
-    default, pools = _start_cells(monkeypatch, office, count=n, seed=3, starts_per_room=pool)
+    default, pools = _start_cells(monkeypatch, example_plan, count=n, seed=3, starts_per_room=pool)
     assert len(default) == n and max(len(c) for c in pools.values()) <= pool
     for t in iid:
         assert t.start_room != t.end_room
-        ends = office.room_of(t.xy[[0, -1]])
+        ends = example_plan.room_of(t.xy[[0, -1]])
         assert (int(ends[0]), int(ends[1])) == (t.start_room, t.end_room)
         assert np.abs(t.omega).max() <= 1.0
-        assert office.clearance(t.xy).min() >= 0.3 - 1e-9
+        assert example_plan.clearance(t.xy).min() >= 0.3 - 1e-9
 
 
-def test_iid_room_pairs_are_uniform(office):
-    trajs = room_trajectories(office, count=600, seed=9, sampling="iid")
-    n = office.n_rooms
+def test_iid_room_pairs_are_uniform(example_plan):
+    trajs = room_trajectories(example_plan, count=600, seed=9, sampling="iid")
+    n = example_plan.n_rooms
     starts = np.bincount([t.start_room for t in trajs], minlength=n)
     ends = np.bincount([t.end_room for t in trajs], minlength=n)
     # uniform ordered pairs: start and end rooms uniform (no rejections on this plan)
     assert stats.chisquare(starts).pvalue > 0.001 and stats.chisquare(ends).pvalue > 0.001
 
 
-def test_iid_rooms_are_seeded(office):
-    a = room_trajectories(office, count=25, seed=5, sampling="iid")
-    b = room_trajectories(office, count=25, seed=5, sampling="iid")
-    c = room_trajectories(office, count=25, seed=6, sampling="iid")
+def test_iid_rooms_are_seeded(example_plan):
+    a = room_trajectories(example_plan, count=25, seed=5, sampling="iid")
+    b = room_trajectories(example_plan, count=25, seed=5, sampling="iid")
+    c = room_trajectories(example_plan, count=25, seed=6, sampling="iid")
     assert _same(a, b)
     assert not all(np.array_equal(x.xy[[0, -1]], y.xy[[0, -1]]) for x, y in zip(a, c))
 
 
-def test_tree_cache_is_bounded(office):
-    grid = _planning_grid(office, 0.2, 0.3, 2.0, 1.0)
+def test_tree_cache_is_bounded(example_plan):
+    grid = _planning_grid(example_plan, 0.2, 0.3, 2.0, 1.0)
     grid._pred.clear()
     sources = np.flatnonzero(grid.component == np.bincount(grid.component).argmax())[:40]
     target = int(sources[-1])

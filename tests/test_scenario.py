@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import EXAMPLE_PLAN as EXAMPLE
+from _helpers import ROOT
 
 import lpopt.scenario as scenario_mod
 from lpopt.config import RgbdConfig
@@ -21,9 +23,6 @@ from lpopt.scenario import (
     list_scenarios,
     load_scenario,
 )
-
-ROOT = Path(__file__).resolve().parents[1]
-EXAMPLE = ROOT / "experiments" / "example_plan.geojson"
 
 
 def _toml(tmp_path, text, name="s.toml"):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,25 +16,11 @@ from lpopt.geometry import (
     Trajectory,
     corridor,
     kinematic_residual,
-    load_geojson,
     load_trajectories_csv,
     room_trajectories,
     save_trajectories_csv,
     straight_trajectories,
 )
-from lpopt.scenario import build_environment
-
-EXAMPLE = Path(__file__).resolve().parents[1] / "experiments" / "example_plan.geojson"
-
-
-@pytest.fixture(scope="session")
-def willow_env():
-    return build_environment("willow")
-
-
-@pytest.fixture(scope="module")
-def office():
-    return load_geojson(EXAMPLE)
 
 
 def _unicycle_residual(t: Trajectory) -> float:
@@ -114,20 +99,20 @@ def test_willow_room_trajectories_criterion_3(willow_env):
     assert len(pairs) > 200  # many distinct room pairs, not one path repeated
 
 
-def test_geojson_room_trajectories_criterion_3(office):
-    trajs = room_trajectories(office, count=200, seed=11, clearance_m=0.35,
+def test_geojson_room_trajectories_criterion_3(example_plan):
+    trajs = room_trajectories(example_plan, count=200, seed=11, clearance_m=0.35,
                               max_turn_rate_radps=0.8)
     assert len(trajs) == 200
-    _check_room_trajectories(office, trajs, clearance_m=0.35, max_turn_rate_radps=0.8)
+    _check_room_trajectories(example_plan, trajs, clearance_m=0.35, max_turn_rate_radps=0.8)
     assert all(_unicycle_residual(t) < 1e-9 for t in trajs[:20])
     rooms_used = {t.start_room for t in trajs} | {t.end_room for t in trajs}
-    assert rooms_used == set(range(office.n_rooms))
+    assert rooms_used == set(range(example_plan.n_rooms))
 
 
-def test_room_trajectories_are_seeded(office, willow_env):
-    a = room_trajectories(office, count=30, seed=5)
-    b = room_trajectories(office, count=30, seed=5)
-    c = room_trajectories(office, count=30, seed=6)
+def test_room_trajectories_are_seeded(example_plan, willow_env):
+    a = room_trajectories(example_plan, count=30, seed=5)
+    b = room_trajectories(example_plan, count=30, seed=5)
+    c = room_trajectories(example_plan, count=30, seed=6)
     assert all(np.array_equal(x.xy, y.xy) and np.array_equal(x.omega, y.omega)
                for x, y in zip(a, b))
     assert not all(np.array_equal(x.xy[[0, -1]], y.xy[[0, -1]]) for x, y in zip(a, c))
@@ -157,9 +142,9 @@ def test_room_trajectories_need_two_rooms():
                                           ({"clearance_m": -0.1}, "clearance_m"),
                                           ({"max_turn_rate_radps": 0}, "max_turn_rate_radps"),
                                           ({"starts_per_room": 0}, "starts_per_room")])
-def test_room_trajectories_bad_inputs(office, kwargs, match):
+def test_room_trajectories_bad_inputs(example_plan, kwargs, match):
     with pytest.raises(InputError, match=match):
-        room_trajectories(office, **kwargs)
+        room_trajectories(example_plan, **kwargs)
 
 
 def test_trajectory_validation():
@@ -178,9 +163,9 @@ def test_trajectory_validation():
         t.xy[0, 0] = 1.0  # read-only: environments share arrays through a cache
 
 
-def test_csv_roundtrip_is_exact(tmp_path, office):
-    trajs = room_trajectories(office, count=5, seed=2) + straight_trajectories(corridor(4, 20),
-                                                                               count=2)
+def test_csv_roundtrip_is_exact(tmp_path, example_plan):
+    trajs = (room_trajectories(example_plan, count=5, seed=2)
+             + straight_trajectories(corridor(4, 20), count=2))
     p = tmp_path / "t.csv"
     save_trajectories_csv(p, trajs)
     back = load_trajectories_csv(p, ts_s=0.1)
@@ -190,7 +175,7 @@ def test_csv_roundtrip_is_exact(tmp_path, office):
             assert np.array_equal(getattr(a, f), getattr(b, f))
     p2 = tmp_path / "office.csv"
     save_trajectories_csv(p2, trajs[:5])
-    rooms = load_trajectories_csv(p2, ts_s=0.1, plan=office)
+    rooms = load_trajectories_csv(p2, ts_s=0.1, plan=example_plan)
     assert [(t.start_room, t.end_room) for t in rooms] == \
         [(t.start_room, t.end_room) for t in trajs[:5]]
 
