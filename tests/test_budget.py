@@ -10,13 +10,12 @@ from __future__ import annotations
 import json
 import math
 import os
-from itertools import combinations
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from _helpers import run_cli
+from _helpers import brute_force_budget, run_cli
 
 from lpopt.budget import pareto_curve, place_budget
 from lpopt.coverage import build_coverage
@@ -45,14 +44,6 @@ def _value(problem, weights, selected):
     return float(np.asarray(weights)[cover >= problem.need].sum())
 
 
-def _brute(problem, weights, k):
-    best = 0.0
-    for size in range(min(k, problem.n_cols) + 1):
-        for cols in combinations(range(problem.n_cols), size):
-            best = max(best, _value(problem, weights, cols))
-    return best
-
-
 def _instances(n, seed):
     rng = np.random.default_rng(seed)
     for t in range(n):
@@ -68,7 +59,7 @@ def _instances(n, seed):
 def test_exact_equals_brute_force_and_greedy_is_never_better(seed):
     for problem, w in _instances(12, seed):
         for k in range(4):
-            best = _brute(problem, w, k)
+            best = brute_force_budget(problem, w, k)
             exact = max_coverage(problem, w, k, method="highs")
             greedy = max_coverage(problem, w, k, method="greedy")
             for res in (exact, greedy):

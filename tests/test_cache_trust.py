@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import corridor_toml, random_problem
 
 from lpopt import cache
 from lpopt.errors import InputError
@@ -28,21 +29,8 @@ from lpopt.problem import check_feasible
 from lpopt.scenario import load_scenario, with_sensors
 from lpopt.solvers import Status
 
-SCEN = """name = "{name}"
-[floorplan]
-kind = "corridor"
-width_m = 4.0
-length_m = 20.0
-[trajectories]
-kind = "straight"
-count = 6
-[placement]
-xi_m = 0.2
-"""
-
-
 def _scenario(tmp_path, name="mini"):
-    (tmp_path / "s.toml").write_text(SCEN.format(name=name))
+    (tmp_path / "s.toml").write_text(corridor_toml(name))
     return with_sensors(load_scenario(tmp_path / "s.toml"), False)
 
 
@@ -148,18 +136,6 @@ def _relabel(entry_file: Path, problem, *, redigest: bool) -> None:
     entry_file.write_text(json.dumps(entry))
 
 
-def _random_problem(seed: int):
-    import scipy.sparse as sp
-
-    from lpopt.problem import CoverageProblem
-
-    rng = np.random.default_rng(seed)
-    dense = rng.random((40, 25)) < 0.2
-    dense[np.arange(40), rng.integers(0, 25, 40)] = True
-    costs = rng.integers(1, 9, 25).astype(float)
-    return CoverageProblem(sp.csr_matrix(dense), None, costs, name=f"r{seed}").with_cover(2)[0]
-
-
 @pytest.mark.parametrize("method", ["highs", "ilp", "lagrangian"])
 @pytest.mark.parametrize("redigest", [False, True])
 def test_relabelled_solve_entry_is_solved_again(tmp_path, caplog, redigest, method):
@@ -168,7 +144,7 @@ def test_relabelled_solve_entry_is_solved_again(tmp_path, caplog, redigest, meth
     more column, still OPTIMAL, is refused there, and the problem is solved again."""
     from lpopt.solvers import solve
 
-    prob = _random_problem(7)
+    prob = random_problem(7, n_rows=40, n_cols=25, density=0.2, cover=2, max_cost=9)
     first = solve(prob, method, seed=0)
     assert first.status is Status.OPTIMAL and first.n_selected < prob.n_cols
     path = cache.solve_path(prob, method, seed=0, time_limit=None, options=None,

@@ -14,24 +14,12 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from _helpers import run_cli
+from _helpers import corridor_toml, run_cli
 
 from lpopt.problem import check_feasible
 from lpopt.problem_io import load_problem
 
-SCEN = """name = "mini"
-[floorplan]
-kind = "corridor"
-width_m = 4.0
-length_m = 20.0
-[trajectories]
-kind = "straight"
-count = 8
-[placement]
-xi_m = 0.2
-[rgbd]
-far_m = 3.5
-"""
+SCEN = corridor_toml(count=8, extra="[rgbd]\nfar_m = 3.5\n")
 
 
 @pytest.fixture(scope="module")

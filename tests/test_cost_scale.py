@@ -17,9 +17,9 @@ import math
 
 import numpy as np
 import pytest
+from _helpers import brute_force
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_solvers_property import brute_force
 
 from lpopt.problem import CoverageProblem, check_feasible
 from lpopt.solvers import Placement, Status, _checked_claim, cost_scale, solve
@@ -48,7 +48,7 @@ def scaled_instances(draw):
           suppress_health_check=[HealthCheck.too_slow])
 @given(scaled_instances())
 def test_no_wrong_optimal_claim_at_any_cost_scale(p):
-    best = brute_force(p.matrix.toarray(), p.need, p.costs)
+    best = brute_force(p)
     tol = 1e-9 * (best or 0.0)
     for method in EXACT:
         r = solve(p, method, seed=0)

@@ -4,19 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _helpers import random_problem
 
 from lpopt.errors import InputError
 from lpopt.problem import CoverageProblem, check_feasible
 from lpopt.solvers import Status, solve
 
 
-def _random_problem(seed: int, n: int, weighted: bool, n_rows=30, n_cols=20):
-    rng = np.random.default_rng(1000 + seed)
-    dense = (rng.random((n_rows, n_cols)) < 0.25).astype(int)
-    dense[np.arange(n_rows), rng.integers(0, n_cols, n_rows)] = 1  # no empty row
-    costs = rng.integers(1, 30, n_cols) if weighted else None
-    p = CoverageProblem(dense, None, costs, name=f"warm{seed}")
-    return p.with_cover(n)[0]
+def _case_problem(seed: int, n: int, weighted: bool):
+    return random_problem(1000 + seed, n_rows=30, n_cols=20, density=0.25, cover=n,
+                          kind="integer" if weighted else "unit", name=f"warm{seed}")
 
 
 CASES = [(s, n, w) for s in range(2) for n in (1, 2, 3) for w in (False, True)]
@@ -26,7 +23,7 @@ _OPTIMA: dict = {}
 
 def _optimum(case) -> float:
     if case not in _OPTIMA:
-        ref = solve(_random_problem(*case), "highs", seed=0)
+        ref = solve(_case_problem(*case), "highs", seed=0)
         assert ref.status is Status.OPTIMAL
         _OPTIMA[case] = ref.objective
     return _OPTIMA[case]
@@ -40,7 +37,7 @@ def _assert_valid(problem, placement):
 
 @pytest.mark.parametrize("case", CASES, ids=IDS)
 def test_lagrangian_warm_start_same_optimum(case):
-    p = _random_problem(*case)
+    p = _case_problem(*case)
     opt = _optimum(case)
     r = solve(p, "highs", seed=0, options={"warm_start": "lagrangian"})
     _assert_valid(p, r)
@@ -59,7 +56,7 @@ def test_lagrangian_warm_start_same_optimum(case):
 
 @pytest.mark.parametrize("case", CASES[:4], ids=IDS[:4])
 def test_lagrangian_warm_start_with_time_limit(case):
-    p = _random_problem(*case)
+    p = _case_problem(*case)
     r = solve(p, "highs", seed=1, time_limit=20,
               options={"warm_start": "lagrangian", "lagrangian_share": 0.1})
     _assert_valid(p, r)
@@ -70,7 +67,7 @@ def test_lagrangian_warm_start_with_time_limit(case):
 @pytest.mark.parametrize("warm", [True, False, "greedy"])
 def test_other_warm_starts_unchanged(warm):
     case = CASES[3]
-    p = _random_problem(*case)
+    p = _case_problem(*case)
     r = solve(p, "highs", seed=0, options={"warm_start": warm})
     _assert_valid(p, r)
     assert r.status is Status.OPTIMAL and r.objective == pytest.approx(_optimum(case))
@@ -94,7 +91,7 @@ def test_lagrangian_bound_alone_proves_optimality():
 @pytest.mark.parametrize("algorithm", ["simplex", "ipm", "pdlp"])
 @pytest.mark.parametrize("case", CASES[:6], ids=IDS[:6])
 def test_lp_round_algorithms(case, algorithm):
-    p = _random_problem(*case)
+    p = _case_problem(*case)
     r = solve(p, "lp-round", seed=0, options={"lp_algorithm": algorithm})
     _assert_valid(p, r)
     assert r.lower_bound is not None
@@ -104,7 +101,7 @@ def test_lp_round_algorithms(case, algorithm):
 
 
 def test_lp_round_default_is_simplex():
-    p = _random_problem(*CASES[1])
+    p = _case_problem(*CASES[1])
     a = solve(p, "lp-round", seed=0)
     b = solve(p, "lp-round", seed=0, options={"lp_algorithm": "simplex"})
     assert a.info["lp_algorithm"] == "simplex"
@@ -126,7 +123,7 @@ def test_lp_round_default_is_simplex():
     ("lp-round", {"lp_algorithm": None}, "lp_algorithm"),
 ])
 def test_bad_options(method, options, name):
-    p = _random_problem(*CASES[0])
+    p = _case_problem(*CASES[0])
     with pytest.raises(InputError, match=name):
         solve(p, method, options=options)
 
@@ -134,7 +131,7 @@ def test_bad_options(method, options, name):
 def test_highs_runs_after_an_unproven_lagrangian_bound():
     # On this weighted single cover the Lagrangian bound (23) does not prove 26: HiGHS runs.
     case = (0, 1, True)
-    p = _random_problem(*case)
+    p = _case_problem(*case)
     r = solve(p, "highs", seed=0, options={"warm_start": "lagrangian"})
     _assert_valid(p, r)
     assert not r.info.get("highs_skipped")
@@ -145,11 +142,8 @@ def test_highs_runs_after_an_unproven_lagrangian_bound():
 
 def _harder_problem(seed: int, n: int, weighted: bool):
     """60 x 40, sparser than the others: HiGHS needs branching, not only its root."""
-    rng = np.random.default_rng(2000 + seed)
-    dense = (rng.random((60, 40)) < 0.12).astype(int)
-    dense[np.arange(60), rng.integers(0, 40, 60)] = 1
-    costs = rng.integers(1, 30, 40) if weighted else None
-    return CoverageProblem(dense, None, costs, name=f"cert{seed}").with_cover(n)[0]
+    return random_problem(2000 + seed, n_rows=60, n_cols=40, density=0.12, cover=n,
+                          kind="integer" if weighted else "unit", name=f"cert{seed}")
 
 
 @pytest.mark.parametrize("case", [(s, n, w) for s in range(3) for n in (1, 2)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from test_lagrangian import brute_force, random_problem
+from _helpers import brute_force, random_problem
 
 from lpopt.problem import CoverageProblem
 from lpopt.solvers.probe import _safe_bound, band_order, prove_budget

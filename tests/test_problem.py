@@ -8,6 +8,7 @@ import json
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from _helpers import brute_force
 
 from lpopt.errors import InputError
 from lpopt.problem import CoverageProblem, check_feasible
@@ -15,17 +16,8 @@ from lpopt.problem_io import load_problem, save_problem
 from lpopt.reduce import reduce_problem
 
 
-def _brute_optimum(dense: np.ndarray, need: np.ndarray, costs: np.ndarray):
-    """Cheapest feasible subset by enumerating every subset (independent of the solvers)."""
-    n = dense.shape[1]
-    masks = ((np.arange(2**n)[:, None] >> np.arange(n)) & 1).astype(np.int64)
-    ok = np.all(masks @ dense.T.astype(np.int64) >= need, axis=1)
-    if not ok.any():
-        return None
-    return float((masks[ok] @ costs).min())
-
-
-def _random_problem(rng, n_rows, n_cols, density=0.35, max_need=2, weighted=True):
+def _random_needs(rng, n_rows, n_cols, density=0.35, max_need=2, weighted=True):
+    """A random matrix with a random need in [0, max_need] per row (some uncoverable)."""
     dense = (rng.random((n_rows, n_cols)) < density).astype(int)
     need = rng.integers(0, max_need + 1, n_rows)
     costs = rng.integers(1, 10, n_cols).astype(float) if weighted else None
@@ -188,12 +180,12 @@ def test_reduce_matches_naive_dominance(seed):
 @pytest.mark.parametrize("seed", range(25))
 def test_reduce_preserves_the_optimum_and_maps_back(seed):
     rng = np.random.default_rng(100 + seed)
-    p = _random_problem(rng, int(rng.integers(1, 14)), int(rng.integers(1, 9)))
+    p = _random_needs(rng, int(rng.integers(1, 14)), int(rng.integers(1, 9)))
     dup = CoverageProblem(sp.vstack([p.matrix, p.matrix[: p.n_rows // 2]]),
                           np.concatenate([p.need, p.need[: p.n_rows // 2]]), p.costs)
     r = reduce_problem(dup)
-    original = _brute_optimum(dup.matrix.toarray(), dup.need, dup.costs)
-    reduced = _brute_optimum(r.problem.matrix.toarray(), r.problem.need, r.problem.costs)
+    original = brute_force(dup)
+    reduced = brute_force(r.problem)
     assert original == reduced
     # Every reduced-feasible placement maps to an original-feasible one.
     n = r.problem.n_cols
@@ -232,7 +224,7 @@ def test_to_original_bad_index():
 @pytest.mark.parametrize("seed", range(10))
 def test_check_feasible_matches_a_loop(seed):
     rng = np.random.default_rng(seed)
-    p = _random_problem(rng, 20, 10, max_need=3)
+    p = _random_needs(rng, 20, 10, max_need=3)
     dense = p.matrix.toarray()
     for _ in range(20):
         sel = np.flatnonzero(rng.random(10) < 0.5)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import scipy.optimize
 import scipy.sparse as sp
+from _helpers import random_problem
 
 import lpopt.solvers as solvers
 from lpopt.errors import InputError
@@ -22,16 +23,13 @@ EXACT = [m for m in METHODS if METHODS[m].exact]
 HEURISTIC = [m for m in METHODS if not METHODS[m].exact]
 
 
-def _random_problem(seed: int, n_rows=40, n_cols=25, max_need=3, weighted=True):
-    rng = np.random.default_rng(seed)
-    dense = (rng.random((n_rows, n_cols)) < 0.25).astype(int)
-    dense[np.arange(n_rows), rng.integers(0, n_cols, n_rows)] = 1  # no empty row
-    p = CoverageProblem(dense, None, rng.integers(1, 30, n_cols) if weighted else None,
-                        name=f"rand{seed}")
-    return p.with_cover(int(rng.integers(1, max_need + 1)))[0]
+def _instance(seed: int, n_rows=40, n_cols=25, weighted=True):
+    """A random instance of this file: density 0.25, cover 1 to 3 by seed."""
+    return random_problem(seed, n_rows, n_cols, density=0.25, cover=1 + seed % 3,
+                          kind="integer" if weighted else "unit", name=f"rand{seed}")
 
 
-PROBLEMS = [_random_problem(s, weighted=bool(s % 2)) for s in range(6)]
+PROBLEMS = [_instance(s, weighted=bool(s % 2)) for s in range(6)]
 
 
 # ---------------------------------------------------------------- common suite
@@ -53,7 +51,7 @@ def test_every_placement_is_feasible(method, index):
 
 @pytest.mark.parametrize("method", ALL)
 def test_same_seed_same_answer(method):
-    p = _random_problem(42, n_rows=60, n_cols=40)
+    p = _instance(42, n_rows=60, n_cols=40)
     a, b = solve(p, method, seed=7), solve(p, method, seed=7)
     assert a.status == b.status and a.objective == b.objective
     assert np.array_equal(a.selected, b.selected)
@@ -164,7 +162,7 @@ def _reference_greedy(p: CoverageProblem) -> list[int]:
 
 @pytest.mark.parametrize("seed", range(12))
 def test_greedy_equals_the_literal_resorting_greedy(seed):
-    p = _random_problem(seed + 50, n_rows=50, n_cols=30, weighted=bool(seed % 2))
+    p = _instance(seed + 50, n_rows=50, n_cols=30, weighted=bool(seed % 2))
     r = solve(p, "greedy")
     assert r.info["pick_order"] == _reference_greedy(p)
 
@@ -180,7 +178,7 @@ def test_greedy_on_the_paper_table_1():
 
 @pytest.mark.parametrize("seed", range(6))
 def test_greedy_prune_is_minimal_and_a_subset_of_greedy(seed):
-    p = _random_problem(seed + 80, weighted=bool(seed % 2))
+    p = _instance(seed + 80, weighted=bool(seed % 2))
     g, gp = solve(p, "greedy"), solve(p, "greedy-prune")
     assert set(gp.selected) <= set(g.selected)
     for j in gp.selected:
@@ -191,7 +189,7 @@ def test_greedy_prune_is_minimal_and_a_subset_of_greedy(seed):
 
 @pytest.mark.parametrize("seed", range(4))
 def test_lp_round_bound_is_the_lp_value(seed):
-    p = _random_problem(seed + 200, weighted=True)
+    p = _instance(seed + 200, weighted=True)
     r = solve(p, "lp-round", seed=0)
     lp = scipy.optimize.linprog(p.costs, A_ub=-p.matrix.astype(float), b_ub=-p.need,
                                 bounds=(0, 1), method="highs")
@@ -200,7 +198,7 @@ def test_lp_round_bound_is_the_lp_value(seed):
 
 
 def test_lp_round_rounds_option():
-    p = _random_problem(9)
+    p = _instance(9)
     r = solve(p, "lp-round", seed=0, options={"rounds": 0})
     assert check_feasible(p, r.selected).ok and r.info["rounds_done"] == 0
     with pytest.raises(InputError, match=r"options\['rounds'\]"):
@@ -212,7 +210,7 @@ def test_lp_round_rounds_option():
 def test_highs_writes_the_model(tmp_path):
     import highspy
 
-    p = _random_problem(5)
+    p = _instance(5)
     out = tmp_path / "model.mps"
     r = solve(p, "highs", options={"write_model": str(out)})
     assert r.status is Status.OPTIMAL and out.is_file()
@@ -227,7 +225,7 @@ def test_highs_writes_the_model(tmp_path):
 
 
 def test_highs_without_warm_start_same_optimum():
-    p = _random_problem(11)
+    p = _instance(11)
     a = solve(p, "highs", options={"warm_start": False})
     b = solve(p, "highs")
     assert a.objective == b.objective and "warm_start_objective" in b.info

@@ -5,20 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
+from _helpers import brute_force
 from hypothesis import strategies as st
 
 from lpopt.problem import CoverageProblem, check_feasible
 from lpopt.solvers import METHODS, Status, solve
-
-
-def brute_force(dense: np.ndarray, need: np.ndarray, costs: np.ndarray):
-    """Cheapest subset covering every row ``need`` times, by enumerating all 2^n subsets."""
-    n = dense.shape[1]
-    masks = ((np.arange(2**n)[:, None] >> np.arange(n)) & 1).astype(np.int64)
-    ok = np.all(masks @ dense.T.astype(np.int64) >= need[None, :], axis=1)
-    if not ok.any():
-        return None
-    return float((masks[ok] @ costs).min())
 
 
 @st.composite
@@ -44,7 +35,7 @@ def instances(draw):
           suppress_health_check=[HealthCheck.too_slow])
 @given(instances())
 def test_exact_methods_equal_brute_force(p):
-    best = brute_force(p.matrix.toarray(), p.need, p.costs)
+    best = brute_force(p)
     for method in [m for m in METHODS if METHODS[m].exact]:
         r = solve(p, method, seed=0)
         if best is None:
