@@ -44,7 +44,14 @@ import time
 from pathlib import Path
 
 import numpy as np
-from bench_orlib import load_best_known  # the same optima.csv reader (this folder)
+from _orlib_common import (  # this folder: what the OR-Library benchmarks share
+    fmt,
+    load_best_known,
+    ortools_model,
+    ortools_module,
+    run_ortools,
+    set_of,
+)
 
 from lpopt._io import atomic_open
 from lpopt.orlib import read_orlib
@@ -67,13 +74,6 @@ WHERE = ("The files are J. E. Beasley's OR-Library set-covering instances "
 logger = logging.getLogger("bench_lagrangian")
 
 
-def set_of(name: str) -> str:
-    if name.startswith("rail"):
-        return "rail"
-    m = re.match(r"scp(cyc|[a-z]|\d)", name)
-    return m.group(1) if m else name
-
-
 def _natural_key(path: Path):
     name = path.stem
     digits = re.findall(r"\d+", name)
@@ -89,72 +89,6 @@ def best_known_for(best: dict, problem_file: CoverageProblem, name: str, kind: s
     if bk is None and kind == "file" and problem_file.has_unit_costs:
         bk = best.get((name, "unit"))   # the file's costs are all 1 (set cyc)
     return bk
-
-
-# ------------------------------------------------------------------ OR-Tools
-
-def ortools_module():
-    try:
-        from ortools.set_cover.python import set_cover
-    except ImportError:
-        return None
-    return set_cover
-
-
-def ortools_model(sc, problem: CoverageProblem):
-    model = sc.SetCoverModel()
-    csc = problem.csc
-    ind, ptr = csc.indices, csc.indptr
-    for j in range(problem.n_cols):
-        model.add_empty_subset(float(problem.costs[j]))
-        for i in ind[ptr[j]:ptr[j + 1]].tolist():
-            model.add_element_to_last_subset(i)
-    return model
-
-
-def _ortools_selected(inv) -> np.ndarray:
-    return np.flatnonzero(np.asarray(inv.is_selected(), dtype=bool))
-
-
-def run_ortools(sc, model, problem: CoverageProblem, time_limit: float) -> list[dict]:
-    """OR-Tools greedy, then GLS for the rest of ``time_limit`` (one call, see module doc)."""
-    out = []
-    t0 = time.perf_counter()
-    inv = sc.SetCoverInvariant(model)
-    sc.GreedySolutionGenerator(inv).next_solution()
-    t_greedy = time.perf_counter() - t0
-    sel = _ortools_selected(inv)
-    out.append({"method": "ortools-greedy", "selected": sel, "runtime_s": t_greedy,
-                "time_to_best_s": t_greedy, "note": ""})
-    # calibration: GLS iterations per second on this instance, from a fresh greedy start
-    cal_inv = sc.SetCoverInvariant(model)
-    sc.GreedySolutionGenerator(cal_inv).next_solution()
-    cal = sc.GuidedLocalSearch(cal_inv)
-    cal.initialize()
-    n_cal = 2000
-    while True:
-        cal.set_max_iterations(n_cal)
-        tc = time.perf_counter()
-        cal.next_solution()
-        dt = time.perf_counter() - tc
-        if dt >= 0.05 or n_cal >= 10**7:
-            break
-        n_cal *= 4
-        cal = sc.GuidedLocalSearch(cal_inv)   # fresh object: repeated calls are unsafe
-        cal.initialize()
-    rate = n_cal / max(dt, 1e-6)
-    left = max(0.0, time_limit - t_greedy)
-    n_iter = max(1, int(rate * left))
-    t1 = time.perf_counter()
-    gls = sc.GuidedLocalSearch(inv)
-    gls.initialize()
-    gls.set_max_iterations(n_iter)
-    gls.next_solution()
-    t_gls = t_greedy + (time.perf_counter() - t1)
-    sel = _ortools_selected(inv)
-    out.append({"method": "ortools-gls", "selected": sel, "runtime_s": t_gls,
-                "time_to_best_s": None, "note": f"{n_iter} GLS iterations"})
-    return out
 
 
 # ------------------------------------------------------------------ runs
@@ -208,18 +142,10 @@ def run(data: Path, instances, cost_kinds, time_limit: float, seed: int, sc) -> 
                     "seed": seed, "n_rows": problem.n_rows, "n_cols": problem.n_cols,
                     "note": note,
                 })
-            line = " ".join(f"{row['method']}={_fmt(row['objective'])}"
+            line = " ".join(f"{row['method']}={fmt(row['objective'])}"
                             for row in rows[-len(results):])
-            print(f"{f.stem:>9} {kind:4} best={_fmt(bk):>5} {line}", file=sys.stderr, flush=True)
+            print(f"{f.stem:>9} {kind:4} best={fmt(bk):>5} {line}", file=sys.stderr, flush=True)
     return rows
-
-
-def _fmt(v):
-    if v is None:
-        return ""
-    if isinstance(v, float):
-        return f"{int(v)}" if v.is_integer() else f"{v:.6g}"
-    return str(v)
 
 
 def write_csv(rows: list[dict], out: Path) -> None:
@@ -228,7 +154,7 @@ def write_csv(rows: list[dict], out: Path) -> None:
         w = csv.DictWriter(fh, fieldnames=COLUMNS)
         w.writeheader()
         for row in rows:
-            w.writerow({k: _fmt(row[k]) for k in COLUMNS})
+            w.writerow({k: fmt(row[k]) for k in COLUMNS})
 
 
 def summarise(rows: list[dict], have_ortools: bool) -> str:

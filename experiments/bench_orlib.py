@@ -39,6 +39,14 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _orlib_common import (  # this folder: what the OR-Library benchmarks share
+    fmt,
+    load_best_known,
+    ortools_model,
+    ortools_module,
+    run_ortools,
+    set_of,
+)
 
 from lpopt._io import atomic_open
 from lpopt.orlib import read_orlib
@@ -72,29 +80,11 @@ def _natural_key(name: str):
     return (0, digits[0], int(digits[1:]))
 
 
-def load_best_known(data: Path) -> dict[tuple[str, str], float]:
-    """Best known values by (instance, "file" | "unit") from ``data/optima.csv`` ({} if none)."""
-    path = data / "optima.csv"
-    if not path.is_file():
-        logger.warning("no optima.csv in %s: gaps to best known are left empty", data)
-        return {}
-    with open(path, newline="") as fh:
-        return {(r["instance"], r["costs"]): float(r["best_known"]) for r in csv.DictReader(fh)}
-
-
 def warm_up() -> None:
     """Compile/load the numba kernels and start HiGHS once, outside every timing."""
     p = CoverageProblem(np.array([[1, 1, 0], [0, 1, 1]]), costs=[1.0, 2.0, 1.0])
     for method in METHODS:
         solve(p, method, seed=0)
-
-
-def _fmt(v):
-    if v is None:
-        return ""
-    if isinstance(v, float):
-        return f"{v:.6g}" if not v.is_integer() else f"{int(v)}"
-    return str(v)
 
 
 def run(data: Path, instances: list[str] | None, methods: list[str], cost_kinds: list[str],
@@ -109,7 +99,6 @@ def run(data: Path, instances: list[str] | None, methods: list[str], cost_kinds:
             raise SystemExit(f"bench_orlib: no such instance in {data}: {sorted(missing)}")
     sc = None
     if any(m in ORTOOLS_METHODS for m in methods):
-        from bench_lagrangian import ortools_module  # same folder; imports this module
         sc = ortools_module()
         if sc is None:
             print("bench_orlib: OR-Tools is not installed (pip install 'lpopt[bench]'); "
@@ -128,7 +117,6 @@ def run(data: Path, instances: list[str] | None, methods: list[str], cost_kinds:
                 results.append((method, r.selected, r.status.value, r.lower_bound,
                                 r.runtime_s, tl))
             if sc is not None:
-                from bench_lagrangian import ortools_model, run_ortools
                 model = ortools_model(sc, problem)
                 for res in run_ortools(sc, model, problem, time_limit):
                     if res["method"] in methods:
@@ -150,8 +138,8 @@ def run(data: Path, instances: list[str] | None, methods: list[str], cost_kinds:
                 }
                 rows.append(row)
                 print(f"{f.stem:>9} {kind:4} {method:14} {status:13} "
-                      f"obj={_fmt(obj):>6} lb={_fmt(lower):>8} "
-                      f"best={_fmt(bk):>5} t={runtime:8.3f}s", file=sys.stderr, flush=True)
+                      f"obj={fmt(obj):>6} lb={fmt(lower):>8} "
+                      f"best={fmt(bk):>5} t={runtime:8.3f}s", file=sys.stderr, flush=True)
     return rows
 
 
@@ -160,13 +148,8 @@ def write_csv(rows: list[dict], out: Path) -> None:
         w = csv.DictWriter(fh, fieldnames=COLUMNS)
         w.writeheader()
         for row in rows:
-            w.writerow({k: _fmt(row[k]) if isinstance(row[k], float) or row[k] is None
+            w.writerow({k: fmt(row[k]) if isinstance(row[k], float) or row[k] is None
                         else row[k] for k in COLUMNS})
-
-
-def _set_of(name: str) -> str:
-    m = re.match(r"scp(cyc|[a-z]|\d)", name)
-    return "rail" if name.startswith("rail") else (m.group(1) if m else name)
 
 
 def summarise(rows: list[dict]) -> str:
@@ -199,11 +182,11 @@ def versus(rows: list[dict], a: str = "lagrangian", b: str = "ortools-gls") -> l
         return []
     out = ["", f"{a} vs {b} at equal time: mean gap to best known per set (%)"]
     for kind in sorted({r["costs"] for r in rows}):
-        for st in sorted({_set_of(r["instance"]) for r in rows}):
+        for st in sorted({set_of(r["instance"]) for r in rows}):
             means = {}
             for m in (a, b):
                 g = [r["gap_to_best_pct"] for r in rows if r["method"] == m
-                     and r["costs"] == kind and _set_of(r["instance"]) == st
+                     and r["costs"] == kind and set_of(r["instance"]) == st
                      and r["gap_to_best_pct"] is not None]
                 means[m] = float(np.mean(g)) if g else math.nan
             if math.isnan(means[a]) or math.isnan(means[b]):
@@ -222,14 +205,14 @@ def criteria(rows: list[dict]) -> list[str]:
     exact_sets = {"4", "5", "6", "a", "e", "rail"}
     for method in [m for m in METHODS if METHODS[m].exact]:
         sel = [r for r in rows if r["method"] == method and r["costs"] == "file"
-               and _set_of(r["instance"]) in exact_sets and r["best_known"] is not None]
+               and set_of(r["instance"]) in exact_sets and r["best_known"] is not None]
         bad = [r["instance"] for r in sel
                if not (r["status"] == "OPTIMAL" and r["objective"] == r["best_known"])]
         if sel:
             out.append(f"  criterion 3 {method}: {len(sel) - len(bad)}/{len(sel)} costs=file "
                        f"instances of sets 4,5,6,A,E,rail516 OPTIMAL at best known"
                        + (f"; not: {', '.join(bad)}" if bad else ""))
-    g = [r for r in rows if r["method"] == "greedy" and _set_of(r["instance"]) in
+    g = [r for r in rows if r["method"] == "greedy" and set_of(r["instance"]) in
          {"4", "5", "6", "a", "e"}]
     if g:
         worst = max(g, key=lambda r: r["runtime_s"])
@@ -240,7 +223,7 @@ def criteria(rows: list[dict]) -> list[str]:
         parts = []
         for method in [m for m in METHODS if not METHODS[m].exact]:
             gaps = [r["gap_to_best_pct"] for r in rows if r["method"] == method
-                    and r["costs"] == kind and _set_of(r["instance"]) in {"4", "5", "6", "a"}
+                    and r["costs"] == kind and set_of(r["instance"]) in {"4", "5", "6", "a"}
                     and r["gap_to_best_pct"] is not None]
             if gaps:
                 parts.append(f"{method} mean {np.mean(gaps):.2f}% max {max(gaps):.2f}%")

@@ -20,7 +20,7 @@ import importlib
 import sys
 import threading
 
-__all__ = ["njit", "module", "compile_kernels", "numba_loaded", "run_small"]
+__all__ = ["njit", "module", "numba_loaded", "run_small"]
 
 _LOCK = threading.RLock()
 _INTERPRET = threading.local()
@@ -105,11 +105,6 @@ def run_small(kernel, *args, small: bool):
         return kernel.py_func(*args)
     finally:
         _INTERPRET.on = False
-
-
-def compile_kernels() -> None:
-    """Import numba now and turn every lazy kernel into a dispatcher (no compilation yet)."""
-    _materialise()
 
 
 def numba_loaded() -> bool:

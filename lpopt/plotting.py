@@ -62,7 +62,7 @@ def is_figure_file(path) -> bool:
 
 __all__ = ["FIGURE_SUFFIXES", "is_figure_file", "literal_text", "plot_environment", "save_figure", "draw_plan",
            "plot_placements", "plot_zeta_boxplot", "plot_markers", "plot_trace", "plot_heatmap",
-           "plot_violations", "install_sheet", "save_pages", "write_pages", "label_rooms", "candidate_marker_size"]
+           "plot_violations", "install_sheet", "write_pages", "label_rooms", "candidate_marker_size"]
 
 
 def _polys(geom):
@@ -358,17 +358,6 @@ def save_figure(fig, path: str | os.PathLike, *, dpi: int = 150) -> Path:
                          f"got {path.suffix or 'no suffix'!r}")
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png")
-    return path
-
-
-def save_pages(figs, path: str | os.PathLike) -> Path:
-    """Save figures as the pages of one PDF, atomically."""
-    path = Path(path)
-    if path.suffix.lower() != ".pdf":
-        raise InputError(f"document {path}: the file must end in .pdf; got "
-                         f"{path.suffix or 'no suffix'!r}")
-    with atomic_path(path) as tmp:
-        write_pages(figs, tmp)
     return path
 
 

@@ -48,13 +48,17 @@ def _opening(traj, k):
                                omega=traj.omega[:k])
 
 
+@pytest.mark.parametrize("paths", [pytest.param(range(6), id="all", marks=pytest.mark.slow),
+                                   pytest.param((0, 4), id="2of6")])
 @pytest.mark.parametrize("rgbd", [False, True])
-def test_compiled_equals_reference_on_corridor(short_corridor, rgbd):
+def test_compiled_equals_reference_on_corridor(short_corridor, rgbd, paths):
+    # slow: all 6 paths (the naive reference costs seconds per path); the fast lane
+    # compares paths 0 (along a wall) and 4 (central, the other way)
     scen = with_sensors(short_corridor, rgbd)
     # xi small enough that clauses appear on a 15 m corridor, and a depth range short
     # enough that central paths see no wall, so both configurations emit clauses
     scen = scen.replace(placement={"xi_m": 0.12}, rgbd={"far_m": 3.5})
-    n = _same_clauses(scen, lambda env: env.trajectories)
+    n = _same_clauses(scen, lambda env: [env.trajectories[i] for i in paths])
     assert n > 0
 
 

@@ -23,9 +23,10 @@ from pathlib import Path
 import _proc
 import numpy as np
 import pytest
+from _helpers import random_problem
 
 from lpopt.errors import InputError
-from lpopt.problem import CoverageProblem, check_feasible
+from lpopt.problem import check_feasible
 from lpopt.solvers import Status, solve
 from lpopt.solvers.greedy import greedy_order
 
@@ -33,20 +34,18 @@ from lpopt.solvers.greedy import greedy_order
 highs_mod = importlib.import_module("lpopt.solvers.highs")
 
 
-def _random_problem(seed: int, n: int, weighted: bool, n_rows=30, n_cols=20):
-    rng = np.random.default_rng(2000 + seed)
-    dense = (rng.random((n_rows, n_cols)) < 0.25).astype(int)
-    dense[np.arange(n_rows), rng.integers(0, n_cols, n_rows)] = 1  # no empty row
-    costs = rng.integers(1, 30, n_cols) if weighted else None
-    return CoverageProblem(dense, None, costs, name=f"wd{seed}").with_cover(n)[0]
+def _case_problem(seed: int, n: int, weighted: bool):
+    return random_problem(2000 + seed, n_rows=30, n_cols=20, density=0.25, cover=n,
+                          kind="integer" if weighted else "unit", name=f"wd{seed}")
+
+
+#: HiGHS finds placements of this at once but does not prove one in 30 s.
+HARD = dict(seed=3, n_rows=300, n_cols=120, density=0.06, cover=2, kind="unit",
+            name="wd-hard")
 
 
 def _hard_problem():
-    """HiGHS finds placements of this at once but does not prove one in 30 s."""
-    rng = np.random.default_rng(3)
-    dense = (rng.random((300, 120)) < 0.06).astype(int)
-    dense[np.arange(300), rng.integers(0, 120, 300)] = 1
-    return CoverageProblem(dense, None, None, name="wd-hard").with_cover(2)[0]
+    return random_problem(**HARD)
 
 
 @pytest.fixture
@@ -70,7 +69,7 @@ def children(monkeypatch):
 @pytest.mark.parametrize("seed,n,weighted", [(s, n, w) for s in range(2) for n in (1, 3)
                                               for w in (False, True)])
 def test_watched_solve_gives_the_in_process_optimum(seed, n, weighted, children):
-    p = _random_problem(seed, n, weighted)
+    p = _case_problem(seed, n, weighted)
     ref = solve(p, "highs", seed=0)
     got = solve(p, "highs", time_limit=60, seed=0, options={"watchdog": True})
     assert ref.status is Status.OPTIMAL and got.status is Status.OPTIMAL
@@ -83,7 +82,7 @@ def test_watched_solve_gives_the_in_process_optimum(seed, n, weighted, children)
 
 
 def test_no_time_limit_or_watchdog_false_stays_in_process(children):
-    p = _random_problem(0, 2, False)
+    p = _case_problem(0, 2, False)
     solve(p, "highs", seed=0, options={"watchdog": True})
     solve(p, "highs", time_limit=60, seed=0, options={"watchdog": False})
     solve(p, "highs", time_limit=60, seed=0)  # 'auto': far below 300k nonzeros
@@ -163,15 +162,15 @@ def test_child_protocol_streams_feasible_improving_placements():
 @pytest.mark.parametrize("bad", ["yes", 1, None, 0.5])
 def test_bad_watchdog_value_is_refused(bad):
     with pytest.raises(InputError, match="watchdog"):
-        solve(_random_problem(0, 1, False), "highs", options={"watchdog": bad})
+        solve(_case_problem(0, 1, False), "highs", options={"watchdog": bad})
 
 
 _PARENT = """
 import sys
 sys.path.insert(0, {tests!r})
-from test_highs_watchdog import _hard_problem
+from _helpers import random_problem
 from lpopt.solvers import solve
-solve(_hard_problem(), "highs", time_limit=60, seed=0, options={{"watchdog": True}})
+solve(random_problem(**{hard!r}), "highs", time_limit=60, seed=0, options={{"watchdog": True}})
 """
 
 
@@ -180,7 +179,7 @@ def test_child_ends_with_its_parent(tmp_path):
     """A parent killed with SIGKILL (no finally runs) takes its HiGHS child with it, even
     one stuck where it writes nothing (HiGHS past its clock)."""
     script = tmp_path / "parent.py"
-    script.write_text(_PARENT.format(tests=str(Path(__file__).parent)))
+    script.write_text(_PARENT.format(tests=str(Path(__file__).parent), hard=HARD))
     log = tmp_path / "stderr.txt"
     parent = _proc.start([sys.executable, str(script)], tmp_path, log)
     found: list[int] = []

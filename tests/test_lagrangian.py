@@ -12,6 +12,7 @@ import pytest
 import scipy.optimize
 import scipy.sparse as sp
 from hypothesis import HealthCheck, given, settings
+from _helpers import brute_force, random_problem
 from hypothesis import strategies as st
 
 from lpopt.errors import InputError
@@ -33,24 +34,6 @@ from lpopt.solvers.lagrangian import (
 from lpopt.solvers.lp import dual_bound
 
 FAST = {"max_iterations": 400, "heuristic_iterations": 10}
-
-
-def brute_force(p: CoverageProblem) -> float | None:
-    """Cheapest subset covering every row its need, over all 2^n subsets."""
-    dense = p.matrix.toarray().astype(np.int64)
-    n = dense.shape[1]
-    masks = ((np.arange(2**n)[:, None] >> np.arange(n)) & 1).astype(np.int64)
-    ok = np.all(masks @ dense.T >= p.need[None, :], axis=1)
-    return float((masks[ok] @ p.costs).min()) if ok.any() else None
-
-
-def random_problem(seed: int, n_rows=60, n_cols=40, density=0.15, cover=1, kind="integer"):
-    rng = np.random.default_rng(seed)
-    dense = (rng.random((n_rows, n_cols)) < density).astype(int)
-    dense[np.arange(n_rows), rng.integers(0, n_cols, n_rows)] = 1
-    costs = {"unit": None, "integer": rng.integers(1, 30, n_cols),
-             "real": np.round(rng.uniform(0.1, 5.0, n_cols), 3)}[kind]
-    return CoverageProblem(dense, None, costs, name=f"r{seed}").with_cover(cover)[0]
 
 
 @st.composite
@@ -492,12 +475,11 @@ def test_layers_only_for_multicover_and_by_default_only_for_large_problems():
 
 _WARM_UP_CHECK = r"""
 import importlib, json, sys
-from lpopt import _lazy
 from lpopt.problem import check_feasible
 from lpopt.solvers import solve
 
 sys.path.insert(0, sys.argv[1])
-from test_lagrangian import random_problem  # noqa: E402
+from _helpers import random_problem  # noqa: E402
 
 lag = importlib.import_module("lpopt.solvers.lagrangian")
 mods = [lag, importlib.import_module("lpopt.solvers.greedy")]
@@ -508,8 +490,7 @@ def signatures():
             for k, v in vars(m).items() if hasattr(v, "signatures") and hasattr(v, "py_func")}
 
 
-_lazy.compile_kernels()
-lag.warm_up()
+lag.warm_up()  # its first kernel call makes every lazy kernel numba's
 before = signatures()
 for p in (random_problem(7, 3000, 2500, 0.004, cover=2, kind="unit"),
           random_problem(8, 200, 4000, 0.03, cover=2, kind="integer")):

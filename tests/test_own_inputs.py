@@ -275,7 +275,9 @@ def test_a_fixed_marker_outside_the_building_is_one_line(tmp_path):
 # -- zones -------------------------------------------------------------------------------
 
 
-def test_zones_clause_kernel_equals_reference_and_scalar_case_is_unchanged(ell):
+def _zone_scenarios(ell):
+    """The building without zones, with two zones that tighten or loosen xi, and with two
+    that change nothing (a polygon outside the building, the hall at the global xi)."""
     plain = load_scenario(ell[1])
     xi = plain.placement.xi_m
     zoned = plain.replace(zones=[{"room": "wing", "xi_m": 0.3},
@@ -283,25 +285,36 @@ def test_zones_clause_kernel_equals_reference_and_scalar_case_is_unchanged(ell):
                                   "xi_m": xi + 0.1}])
     same = plain.replace(zones=[{"polygon": [[50, 50], [51, 50], [51, 51]], "xi_m": 0.3},
                                 {"room": "hall", "xi_m": xi}])
-    env = build_environment(plain)
+    return plain, zoned, same, build_environment(plain)
+
+
+def test_zones_that_change_nothing_leave_the_clauses_unchanged(ell):
+    plain, zoned, same, env = _zone_scenarios(ell)
     results = {}
     for label, scen in (("plain", plain), ("zoned", zoned), ("same", same)):
         setup = setup_from_environment(env, scen)
-        results[label] = []
-        for t in env.trajectories:
-            st = trajectory_states(t)
-            fast = trajectory_clauses(st, t.ts_s, setup)
-            if label == "zoned" and t.name == "to_wing":  # through both zones: the naive
-                # reference applies the same per-step bound (slow, so one trajectory)
-                ref = trajectory_clauses_reference(st, t.ts_s, setup)
-                assert fast.as_sets() == ref.as_sets()
-            results[label].append(fast)
+        results[label] = [trajectory_clauses(trajectory_states(t), t.ts_s, setup)
+                          for t in env.trajectories]
     for a, b in zip(results["plain"], results["same"]):  # zones that change nothing
         assert np.array_equal(a.indptr, b.indptr) and np.array_equal(a.indices, b.indices)
         assert np.array_equal(a.starts, b.starts) and np.array_equal(a.stops, b.stops)
     n_plain = sum(r.n_clauses for r in results["plain"])
     n_zoned = sum(r.n_clauses for r in results["zoned"])
     assert n_zoned != n_plain
+
+
+@pytest.mark.slow
+def test_zones_clause_kernel_equals_the_naive_reference(ell):
+    # slow: the naive reference on the 73 m path through both zones (about 40 s); the fast
+    # lane checks the same per-step bound kernel against numpy on random systems
+    # (test_kernels.py::test_violation_steps_per_step_bound_equal_numpy)
+    _, zoned, _, env = _zone_scenarios(ell)
+    setup = setup_from_environment(env, zoned)
+    (t,) = [t for t in env.trajectories if t.name == "to_wing"]  # through both zones
+    st = trajectory_states(t)
+    fast = trajectory_clauses(st, t.ts_s, setup)
+    assert fast.as_sets() == trajectory_clauses_reference(st, t.ts_s, setup).as_sets()
+    assert fast.n_clauses > 0
 
 
 def test_zones_from_toml_and_verify_uses_the_same_per_step_bound(ell):

@@ -1,4 +1,5 @@
-"""The package's structure: no import circle, no import up a layer, few local imports.
+"""The package's structure: no import circle, no import up a layer, few local imports; no
+import circle among the scripts of ``experiments/`` and ``tests/`` either.
 
 The layers are those of the README's "Layout" section, from the bottom: a module may import
 from its own layer and the layers below it, never from a layer above.
@@ -96,11 +97,8 @@ def test_no_import_goes_up_a_layer():
         f"{m} ({LAYERS[_layer(m)][0]}) -> {t} ({LAYERS[_layer(t)][0]})" for m, t in bad)
 
 
-def test_no_import_circle():
-    # A package importing its own submodules and a submodule using a name of its package
-    # is not a circle unless the name itself comes back: count only edges that are not
-    # "submodule -> its own parent package".
-    graph = {m: {t for t in ts if not m.startswith(t + ".")} for m, ts in GRAPH.items()}
+def _first_circle(graph: dict[str, set[str]]) -> list[str] | None:
+    """An import circle of ``graph`` (module -> modules it imports) as a path, or None."""
     state: dict[str, int] = {}
     stack: list[str] = []
 
@@ -109,16 +107,62 @@ def test_no_import_circle():
         stack.append(m)
         for t in sorted(graph[m]):
             if state.get(t) == 1:
-                cycle = stack[stack.index(t):] + [t]
-                raise AssertionError("import circle: " + " -> ".join(cycle))
+                return stack[stack.index(t):] + [t]
             if t not in state:
-                visit(t)
+                found = visit(t)
+                if found:
+                    return found
         stack.pop()
         state[m] = 2
+        return None
 
     for m in sorted(graph):
         if m not in state:
-            visit(m)
+            found = visit(m)
+            if found:
+                return found
+    return None
+
+
+def test_no_import_circle():
+    # A package importing its own submodules and a submodule using a name of its package
+    # is not a circle unless the name itself comes back: count only edges that are not
+    # "submodule -> its own parent package".
+    graph = {m: {t for t in ts if not m.startswith(t + ".")} for m, ts in GRAPH.items()}
+    circle = _first_circle(graph)
+    assert circle is None, "import circle: " + " -> ".join(circle)
+
+
+def _script_graph(folder: Path) -> dict[str, set[str]]:
+    """The scripts of a flat folder (experiments/, tests/) and the ones each imports by name
+    (anywhere in its file: a function-local import closes a circle too)."""
+    files = {f.stem: f for f in sorted(folder.glob("*.py"))}
+    graph = {}
+    for name, path in files.items():
+        found = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                found |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+                found.add(node.module.split(".")[0])
+        graph[name] = (found & set(files)) - {name}
+    return graph
+
+
+@pytest.mark.parametrize("folder", ["experiments", "tests"])
+def test_no_import_circle_among_the_scripts(folder):
+    graph = _script_graph(ROOT.parent / folder)
+    circle = _first_circle(graph)
+    assert circle is None, f"import circle in {folder}/: " + " -> ".join(circle)
+    # and no test file imports another test file: shared code lives in _helpers.py
+    if folder == "tests":
+        assert not {(m, t) for m, ts in graph.items() for t in ts if t.startswith("test_")}
+
+
+def test_the_circle_finder_finds_a_circle():
+    assert _first_circle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": set()}) == ["a", "b", "c",
+                                                                               "a"]
+    assert _first_circle({"a": {"b"}, "b": set(), "c": {"a", "b"}}) is None
 
 
 def test_function_local_imports_are_few_and_for_heavy_optional_dependencies():
