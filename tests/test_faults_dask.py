@@ -74,7 +74,10 @@ def test_keyboard_interrupt_cancels_every_task(cluster, monkeypatch):
     assert _wait_idle(client) == (0, 0), "tasks left on the cluster after the interrupt"
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+# slow: SIGINT (Ctrl-C) takes the same path as SIGTERM, which stays in the fast lane
+@pytest.mark.parametrize("sig", [signal.SIGTERM, pytest.param(signal.SIGINT,
+                                                              marks=pytest.mark.slow)],
+                         ids=["SIGTERM", "SIGINT"])
 def test_interrupted_cli_run_leaves_no_output_and_no_task(tmp_path, cluster, sig):
     cl, client = cluster
     scenario = tmp_path / "corridor200.toml"
@@ -108,7 +111,11 @@ def test_interrupted_cli_run_leaves_no_output_and_no_task(tmp_path, cluster, sig
     assert _wait_idle(client) == (0, 0), "tasks left on the cluster after the interrupt"
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
+# slow: SIGKILL (about 25 s of CPU in the orphaned workers before they notice); the fast
+# lane ends the run with SIGTERM, and test_faults_workers.py kills lpopt's pool with SIGKILL
+@pytest.mark.parametrize("sig", [signal.SIGTERM, pytest.param(signal.SIGKILL,
+                                                              marks=pytest.mark.slow)],
+                         ids=["SIGTERM", "SIGKILL"])
 def test_local_cluster_workers_end_with_the_run(tmp_path, sig, request):
     scenario = tmp_path / "corridor200.toml"
     scenario.write_text(SCENARIO)

@@ -87,6 +87,7 @@ def test_pool_and_dask_workers_are_isolated(hostile, tmp_path, engine):
     assert files[2] == str(Path(_isolate.LPOPT_ROOT) / "lpopt" / "__init__.py")
 
 
+@pytest.mark.slow  # the pool's workers: test_pool_and_dask_workers_are_isolated[pool]
 @pytest.mark.skipif(not LPOPT.exists(), reason="needs the lpopt console script")
 def test_coverage_workers_are_isolated(hostile):
     folder, env = hostile

@@ -333,8 +333,10 @@ def test_weighting_search_keeps_its_scores_and_finds_only_cheaper_feasible_place
 
 
 @pytest.mark.parametrize("cover", [1, 2, 3])
-@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("seed", [0] + [pytest.param(s, marks=pytest.mark.slow)
+                                        for s in (1, 2, 3)])
 def test_unit_cost_weighting_search_reaches_the_optimum(seed, cover):
+    # slow: seeds 1 to 3 (the fast lane: seed 0 at every cover factor)
     # Unit costs (lpopt's landmarks): LP roundings and the CFT phases alone miss the
     # optimum on most of these at 300 iterations (21 of 36 with weighting_ratio=0, seeds
     # 0-11); the weighting search's steps, due even when max_iterations ends the run,

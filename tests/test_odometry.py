@@ -79,10 +79,13 @@ def test_along_track_error_grows_where_walls_fix_only_the_side():
     assert seed[-1][0, 0] - P0[0, 0] < 0.01 * grown
 
 
+@pytest.mark.parametrize("paths", [pytest.param(range(4), id="all", marks=pytest.mark.slow),
+                                   pytest.param((0, 3), id="2of4")])
 @pytest.mark.parametrize("rgbd", [False, True])
-def test_compiled_kernel_equals_reference(rgbd):
+def test_compiled_kernel_equals_reference(rgbd, paths):
     """Clause generation: compiled kernel and numpy reference agree under the model, and
-    the model changes the clauses."""
+    the model changes the clauses (slow: all 4 paths through the numpy reference; the fast
+    lane compares the first and the last)."""
     base = load_scenario("corridor").replace(floorplan={"length_m": 15.0},
                                              trajectories={"count": 4})
     scen = with_sensors(base, rgbd).replace(placement={"xi_m": 0.12}, rgbd={"far_m": 3.5})
@@ -93,7 +96,7 @@ def test_compiled_kernel_equals_reference(rgbd):
         env = build_environment(s)
         setup = setup_from_environment(env, s)
         fast_all, n = [], 0
-        for t in env.trajectories:
+        for t in [env.trajectories[i] for i in paths]:
             st = trajectory_states(t)
             fast = trajectory_clauses(st, t.ts_s, setup)
             ref = trajectory_clauses_reference(st, t.ts_s, setup)

@@ -216,6 +216,9 @@ def test_cache_key_follows_parameters_and_map_content(tmp_path):
     assert coverage_path(load_scenario(toml), tmp_path) != before
 
 
+# slow: a table's cells on 2 workers (30 s of CPU for both engines); the fast lane checks
+# that 2 workers give the same coverage npz on each engine (test_chunked_coverage.py)
+@pytest.mark.slow
 @pytest.mark.parametrize("engine", ["dask", "pool"])
 def test_table_on_parallel_workers_is_the_same_table(small_table, tmp_path, engine):
     """The cells on a Dask LocalCluster or on lpopt's process pool (2 workers, largest n

@@ -151,32 +151,34 @@ def test_separate_floors_are_separate_rooms_and_unconnected_pieces_are_listed(tm
     assert closet["area_m2"] == pytest.approx((1.0 - t) ** 2, abs=1e-3)
 
 
-def test_every_lane_trajectory_keeps_its_clearance_checked_with_shapely():
-    for building, level, count in (("clinic", "L1", 200), ("hotel", "L1", 110),
-                                   ("office", "L1", 100)):
-        plan = _plan(building, level)
-        lanes = plan.meta["lanes"]
-        trajs = lane_trajectories(plan, lanes, count=count, seed=3, speed_mps=SPEED, ts_s=TS,
-                                  clearance_m=CLEARANCE, max_turn_rate_radps=TURN)
-        assert len(trajs) == count
-        # independent check: distance from each sample to every wall and to the boundary
-        obstacles = shapely.union_all([MultiLineString(list(plan.walls)),
-                                       plan.free.boundary])
-        shapely.prepare(obstacles)
-        shapely.prepare(plan.free)
-        wp = dict(lanes.waypoints)
-        for t in trajs:
-            pts = shapely.points(t.xy)
-            assert shapely.covers(plan.free, pts).all(), t.name
-            assert shapely.distance(pts, obstacles).min() >= CLEARANCE - 1e-9, t.name
-            assert np.abs(t.omega).max() <= TURN, t.name
-            pos, head = kinematic_residual(t)
-            assert pos < 1e-9 and head < 1e-9
-            assert np.allclose(t.v, SPEED)
-            a, b = t.name.split(" ")[1].split("->")
-            assert np.allclose(t.xy[0], lanes.xy[wp[a]])  # starts on its waypoint
-            # and ends near the other one (the last partial step is not taken)
-            assert np.linalg.norm(t.xy[-1] - lanes.xy[wp[b]]) < 0.1
+# slow: the clinic and the hotel (the fast lane: the office)
+@pytest.mark.parametrize("building, level, count", [
+    pytest.param("clinic", "L1", 200, marks=pytest.mark.slow),
+    pytest.param("hotel", "L1", 110, marks=pytest.mark.slow), ("office", "L1", 100)])
+def test_every_lane_trajectory_keeps_its_clearance_checked_with_shapely(building, level, count):
+    plan = _plan(building, level)
+    lanes = plan.meta["lanes"]
+    trajs = lane_trajectories(plan, lanes, count=count, seed=3, speed_mps=SPEED, ts_s=TS,
+                              clearance_m=CLEARANCE, max_turn_rate_radps=TURN)
+    assert len(trajs) == count
+    # independent check: distance from each sample to every wall and to the boundary
+    obstacles = shapely.union_all([MultiLineString(list(plan.walls)),
+                                   plan.free.boundary])
+    shapely.prepare(obstacles)
+    shapely.prepare(plan.free)
+    wp = dict(lanes.waypoints)
+    for t in trajs:
+        pts = shapely.points(t.xy)
+        assert shapely.covers(plan.free, pts).all(), t.name
+        assert shapely.distance(pts, obstacles).min() >= CLEARANCE - 1e-9, t.name
+        assert np.abs(t.omega).max() <= TURN, t.name
+        pos, head = kinematic_residual(t)
+        assert pos < 1e-9 and head < 1e-9
+        assert np.allclose(t.v, SPEED)
+        a, b = t.name.split(" ")[1].split("->")
+        assert np.allclose(t.xy[0], lanes.xy[wp[a]])  # starts on its waypoint
+        # and ends near the other one (the last partial step is not taken)
+        assert np.linalg.norm(t.xy[-1] - lanes.xy[wp[b]]) < 0.1
 
 
 @pytest.mark.slow

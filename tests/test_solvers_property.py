@@ -31,10 +31,7 @@ def instances(draw):
     return p
 
 
-@settings(max_examples=260, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.too_slow])
-@given(instances())
-def test_exact_methods_equal_brute_force(p):
+def _equal_brute_force(p):
     best = brute_force(p)
     for method in [m for m in METHODS if METHODS[m].exact]:
         r = solve(p, method, seed=0)
@@ -53,3 +50,10 @@ def test_exact_methods_equal_brute_force(p):
         assert r.objective >= best - 1e-9
         if r.lower_bound is not None:
             assert r.lower_bound <= best + 1e-7
+
+
+# slow: 260 instances (about 10 s of CPU); the fast lane draws 40 (derandomized too)
+@pytest.mark.parametrize("examples", [pytest.param(260, marks=pytest.mark.slow), 40])
+def test_exact_methods_equal_brute_force(examples):
+    settings(max_examples=examples, deadline=None, derandomize=True,
+             suppress_health_check=[HealthCheck.too_slow])(given(instances())(_equal_brute_force))()

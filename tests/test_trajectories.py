@@ -86,11 +86,13 @@ def _check_room_trajectories(plan: FloorPlan, trajs, *, clearance_m, max_turn_ra
         assert np.allclose(steps, want, rtol=1e-9, atol=1e-12), t.name
 
 
-def test_willow_room_trajectories_criterion_3(willow_env):
+@pytest.mark.parametrize("every", [pytest.param(1, marks=pytest.mark.slow), 10])
+def test_willow_room_trajectories_criterion_3(willow_env, every):
+    # slow: the independent checks on all 1000 paths (14 s); the fast lane checks every 10th
     trajs = willow_env.trajectories
     cfg = willow_env.scenario.trajectories
     assert len(trajs) == 1000
-    _check_room_trajectories(willow_env.plan, trajs, clearance_m=cfg.clearance_m,
+    _check_room_trajectories(willow_env.plan, trajs[::every], clearance_m=cfg.clearance_m,
                              max_turn_rate_radps=cfg.max_turn_rate_radps)
     assert max(kinematic_residual(t)[0] for t in trajs) < 1e-9
     for t in trajs[:20]:

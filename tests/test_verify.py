@@ -13,7 +13,9 @@ from lpopt.scenario import build_environment, load_scenario, with_sensors
 from lpopt.verify import landmark_encounters, verify_placement
 
 
-@pytest.fixture(scope="module", params=[False, True], ids=["no_rgbd", "rgbd"])
+# slow: the RGB-D corridor (every test of it); the fast lane runs them without RGB-D
+@pytest.fixture(scope="module", params=[False, pytest.param(True, marks=pytest.mark.slow)],
+                ids=["no_rgbd", "rgbd"])
 def corridor_placement(request):
     scen = with_sensors(load_scenario("corridor"), request.param)
     env = build_environment(scen)
