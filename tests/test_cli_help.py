@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import runpy
+import sys
+
 import click
 import pytest
 from click.testing import CliRunner
@@ -40,3 +43,14 @@ def test_units_and_defaults_are_stated():
     assert "[s]" in place and "Processes" in place and "[default: 1" in place
     plot = runner.invoke(main, ["plot", "--help"], terminal_width=200).output
     assert "dots per inch" in plot and "[default: 150" in plot
+
+
+@pytest.mark.parametrize("module", ["lpopt", "lpopt.cli"])
+def test_python_dash_m_runs_the_command_line(module, monkeypatch, capsys):
+    """``python -m lpopt`` and ``python -m lpopt.cli``: their ``__main__`` modules, in this
+    process (test_cli_solve.py runs the installed ``lpopt`` script in a real one)."""
+    monkeypatch.setattr(sys, "argv", [module, "--version"])
+    with pytest.raises(SystemExit) as exc:
+        runpy.run_module(module, run_name="__main__", alter_sys=True)
+    assert exc.value.code == 0
+    assert "lpopt, version" in capsys.readouterr().out
