@@ -36,18 +36,25 @@ def _numpy_trace(F, Q, ptr, H, var, P0, start, xi2):
     return -1
 
 
-@pytest.mark.parametrize("seed", range(6))
-def test_violation_steps_equal_per_start_numpy(seed):
+def _random_starts(seed: int, K: int = 120):
+    """A random system of K steps, a covariance per step, random starts (step 0 one of
+    them) and f(P)^2 along the trajectory from step 0 (the range a bound should lie in)."""
     rng = np.random.default_rng(seed)
-    K = 120
     F, Q, ptr, H, var = _random_system(rng, K)
     A = 0.1 * rng.standard_normal((5, 5))
     P0 = np.tile(A @ A.T + 0.01 * np.eye(5), (K, 1, 1))
     is_start = rng.random(K) < 0.6
     is_start[0] = True
-    # A bound inside the range that f(P)^2 takes along the trajectory from step 0.
     lam = _kernels.covariance_trace(F, Q, ptr, H, var, P0[0], np.zeros(K + 1, np.int64),
                                     np.zeros((0, 5)), np.zeros(0)) ** 2
+    return (F, Q, ptr, H, var), P0, is_start, lam
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_violation_steps_equal_per_start_numpy(seed):
+    K = 120
+    (F, Q, ptr, H, var), P0, is_start, lam = _random_starts(seed, K)
+    # A bound inside the range that f(P)^2 takes along the trajectory from step 0.
     xi2 = float(np.quantile(lam[1:], 0.9))
     starts, stops = _kernels.violation_steps(F, Q, ptr, H, var, P0, is_start, np.full(K, xi2))
     np.testing.assert_array_equal(starts, np.flatnonzero(is_start))
@@ -60,15 +67,8 @@ def test_violation_steps_equal_per_start_numpy(seed):
 @pytest.mark.parametrize("seed", range(4))
 def test_violation_steps_per_step_bound_equal_numpy(seed):
     """A bound that changes along the trajectory (``[[zones]]``): the same first steps."""
-    rng = np.random.default_rng(100 + seed)
     K = 120
-    F, Q, ptr, H, var = _random_system(rng, K)
-    A = 0.1 * rng.standard_normal((5, 5))
-    P0 = np.tile(A @ A.T + 0.01 * np.eye(5), (K, 1, 1))
-    is_start = rng.random(K) < 0.6
-    is_start[0] = True
-    lam = _kernels.covariance_trace(F, Q, ptr, H, var, P0[0], np.zeros(K + 1, np.int64),
-                                    np.zeros((0, 5)), np.zeros(0)) ** 2
+    (F, Q, ptr, H, var), P0, is_start, lam = _random_starts(100 + seed, K)
     lo, hi = np.quantile(lam[1:], [0.5, 0.95])
     xi2 = np.where((np.arange(K) // 15) % 2 == 0, lo, hi)  # alternating tight and loose
     starts, stops = _kernels.violation_steps(F, Q, ptr, H, var, P0, is_start, xi2)
