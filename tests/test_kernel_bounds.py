@@ -93,6 +93,8 @@ def test_bounded_starts_keep_every_stop_on_the_corridor(rgbd, xi_m):
     _check(*_corridor(rgbd, xi_m))
 
 
+# slow: each Willow case on its own; in the fast lane the next test checks them all
+@pytest.mark.slow
 @pytest.mark.parametrize("rgbd", [False, True])
 @pytest.mark.parametrize("xi_m", [None, 0.075])
 def test_bounded_starts_keep_every_stop_on_willow(rgbd, xi_m):

@@ -19,7 +19,6 @@ from lpopt.geometry import (
     write_pgm,
     write_ros_map,
 )
-from lpopt.scenario import build_environment
 
 RES = 0.1
 FREE, OCC, UNKNOWN = 254, 0, 205
@@ -185,8 +184,8 @@ def test_no_free_space_is_an_error(tmp_path):
         load_ros_map(tmp_path / "thin.yaml", door_width_m=0.0)
 
 
-def test_willow_statistics():
-    env = build_environment("willow")
+def test_willow_statistics(willow_env):
+    env = willow_env
     plan = env.plan
     assert 850 < plan.free_area_m2 < 1000  # raw free pixels: 1092 m^2 incl. laser spikes
     assert plan.meta["clean_free_area_m2"] < plan.meta["raw_free_area_m2"]
