@@ -49,11 +49,11 @@ def _opening(traj, k):
 
 
 @pytest.mark.parametrize("paths", [pytest.param(range(6), id="all", marks=pytest.mark.slow),
-                                   pytest.param((0, 4), id="2of6")])
+                                   pytest.param((4,), id="1of6")])
 @pytest.mark.parametrize("rgbd", [False, True])
 def test_compiled_equals_reference_on_corridor(short_corridor, rgbd, paths):
     # slow: all 6 paths (the naive reference costs seconds per path); the fast lane
-    # compares paths 0 (along a wall) and 4 (central, the other way)
+    # compares path 4 (central: clauses with and without RGB-D)
     scen = with_sensors(short_corridor, rgbd)
     # xi small enough that clauses appear on a 15 m corridor, and a depth range short
     # enough that central paths see no wall, so both configurations emit clauses

@@ -111,11 +111,11 @@ def test_interrupted_cli_run_leaves_no_output_and_no_task(tmp_path, cluster, sig
     assert _wait_idle(client) == (0, 0), "tasks left on the cluster after the interrupt"
 
 
-# slow: SIGKILL (about 25 s of CPU in the orphaned workers before they notice); the fast
-# lane ends the run with SIGTERM, and test_faults_workers.py kills lpopt's pool with SIGKILL
-@pytest.mark.parametrize("sig", [signal.SIGTERM, pytest.param(signal.SIGKILL,
-                                                              marks=pytest.mark.slow)],
-                         ids=["SIGTERM", "SIGKILL"])
+# slow: a LocalCluster's 2 workers and nannies started for each signal (25-30 s of CPU);
+# the fast lane interrupts a Dask run with SIGTERM (test_interrupted_cli_run_leaves_no_
+# output_and_no_task) and kills lpopt's pool's parent with SIGKILL (test_faults_workers.py)
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
 def test_local_cluster_workers_end_with_the_run(tmp_path, sig, request):
     scenario = tmp_path / "corridor200.toml"
     scenario.write_text(SCENARIO)

@@ -62,7 +62,7 @@ def reference(tmp_path_factory):
 
 
 # slow: SIGTERM; the fast lane kills the parent with SIGKILL (no handler runs: the harder
-# case), and test_faults_dask.py ends a run with SIGTERM
+# case), and test_faults_dask.py interrupts a run with SIGTERM
 @pytest.mark.parametrize("sig", [pytest.param(signal.SIGTERM, marks=pytest.mark.slow),
                                  signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
 def test_workers_die_with_parent(tmp_path, reference, sig, request):

@@ -103,8 +103,9 @@ def test_lagrangian_bound_is_below_the_lp_value_for_any_multipliers(seed, cover)
 
 
 @pytest.mark.parametrize("kind", ["unit", "integer", "real"])
-@pytest.mark.parametrize("cover", [1, 2, 3])
+@pytest.mark.parametrize("cover", [1, 2, pytest.param(3, marks=pytest.mark.slow)])
 def test_multicover_placements_are_feasible_and_bounded(kind, cover):
+    # slow: cover 3 (the fast lane: covers 1 and 2 at every cost kind)
     p = random_problem(7 + cover, n_rows=120, n_cols=80, density=0.1, cover=cover, kind=kind)
     r = solve(p, "lagrangian", seed=3, options={"max_iterations": 3000})
     exact = solve(p, "highs", seed=0, time_limit=60)

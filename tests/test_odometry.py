@@ -80,12 +80,12 @@ def test_along_track_error_grows_where_walls_fix_only_the_side():
 
 
 @pytest.mark.parametrize("paths", [pytest.param(range(4), id="all", marks=pytest.mark.slow),
-                                   pytest.param((0, 3), id="2of4")])
+                                   pytest.param((1,), id="1of4")])
 @pytest.mark.parametrize("rgbd", [False, True])
 def test_compiled_kernel_equals_reference(rgbd, paths):
     """Clause generation: compiled kernel and numpy reference agree under the model, and
     the model changes the clauses (slow: all 4 paths through the numpy reference; the fast
-    lane compares the first and the last)."""
+    lane compares one, which has clauses under both models, different ones)."""
     base = load_scenario("corridor").replace(floorplan={"length_m": 15.0},
                                              trajectories={"count": 4})
     scen = with_sensors(base, rgbd).replace(placement={"xi_m": 0.12}, rgbd={"far_m": 3.5})
