@@ -59,7 +59,7 @@ class Method:
     """A registered solver: the callable, a one-line description, whether it is exact, its
     parameters' class and the reduced problem it runs on.
 
-    ``func(problem, params)`` gets the checked parameters (an instance of ``params``). A
+    ``func(problem, params=...)`` gets the checked parameters (an instance of ``params``). A
     method registered the older way, with ``{option: help}`` for ``params``, keeps its
     ``func(problem, *, time_limit, seed, options)`` and an options dict of those keys.
     """
@@ -85,9 +85,9 @@ class Method:
         cls = dataclasses.make_dataclass(f"{name}_params", fields, bases=(Limits,), frozen=True,
                                          kw_only=True, namespace={"METHOD": name})
 
-        def call(problem, p):
-            return func(problem, time_limit=p.time_limit, seed=p.seed,
-                        options=p.options() or None)
+        def call(problem, params):
+            return func(problem, time_limit=params.time_limit, seed=params.seed,
+                        options=params.options() or None)
         object.__setattr__(self, "params", cls)
         object.__setattr__(self, "func", call)
 
@@ -97,7 +97,7 @@ class Method:
         return MappingProxyType(self.params.option_help())
 
     def __call__(self, problem, params: Limits | None = None) -> Placement:
-        return self.func(problem, self.params() if params is None else params)
+        return self.func(problem, params=self.params() if params is None else params)
 
 
 def _lagrangian(problem: CoverageProblem, params: LagrangianParams) -> Placement:
@@ -316,7 +316,7 @@ def solve(problem: CoverageProblem, method: str | Limits = "greedy", *,
         work = problem if scale == 1.0 else \
             dataclasses.replace(problem, costs=problem.costs * scale)
         try:
-            result = entry.func(work, params)
+            result = entry.func(work, params=params)
             result = _checked_claim(work, result, method)  # exact on the scaled costs too
             if scale != 1.0:
                 result = _scaled_back(problem, result, scale)
