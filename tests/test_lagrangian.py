@@ -22,7 +22,6 @@ from lpopt.solvers.greedy import kernel_arrays
 from lpopt.solvers.lagrangian import (
     LAGRANGIAN_OPTIONS,
     _greedy_lagrangian,
-    _greedy_lagrangian_scan,
     _local_search,
     _weighting_search,
     _wls_can_add,
@@ -283,20 +282,6 @@ def test_greedy_on_lagrangian_costs_covers_the_residual_needs(seed):
 
 
 @pytest.mark.parametrize("seed", range(6))
-def test_scan_and_heap_greedy_pick_the_same_columns(seed):
-    p = random_problem(seed + 60, n_rows=90, n_cols=70, density=0.08, cover=1 + seed % 3,
-                       kind=["unit", "integer", "real"][seed % 3])
-    rp, rc, cp_, cr, need, costs = kernel_arrays(p)
-    u = np.random.default_rng(seed).exponential(1.0, p.n_rows)
-    active = np.random.default_rng(seed).random(p.n_cols) < 0.9
-    a = np.zeros(p.n_cols, np.bool_)
-    b = np.zeros(p.n_cols, np.bool_)
-    pa, na = _greedy_lagrangian(rp, rc, cp_, cr, need, costs, active, u, a)
-    pb, nb = _greedy_lagrangian_scan(rp, rc, cp_, cr, need, costs, active, u, b)
-    assert pa.tolist() == pb.tolist() and na == nb
-
-
-@pytest.mark.parametrize("seed", range(6))
 def test_weighting_search_keeps_its_scores_and_finds_only_cheaper_feasible_placements(seed):
     kind = ["unit", "integer", "real"][seed % 3]
     p = random_problem(seed + 90, n_rows=100, n_cols=70, density=0.08, cover=1 + seed % 3,
@@ -512,7 +497,7 @@ def test_the_warm_up_compiles_every_kernel_a_time_limited_run_calls():
     before, after = out["before"], out["after"]
     compiled = [k for k, v in before.items() if v]
     # the kernels of layers, the subgradient, the greedy, local and weighting search, core
-    for name in ("_fixed_cover", "_subgradient_steps", "_greedy_lagrangian_scan",
+    for name in ("_fixed_cover", "_subgradient_steps", "_greedy_lagrangian",
                  "_local_search", "_weighting_search", "_row_best"):
         assert f"lpopt.solvers.lagrangian.{name}" in compiled, name
     new = {k: sorted(set(v) - set(before.get(k, []))) for k, v in after.items()}

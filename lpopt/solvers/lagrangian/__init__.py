@@ -46,7 +46,3 @@ from .weighting import (  # noqa: F401
 )
 
 __all__ = ["lagrangian", "LAGRANGIAN_OPTIONS", "lagrangian_bound", "warm_up"]
-
-#: The greedy on Lagrangian costs was a heap and a linear scan with the same picks; the
-#: scan is gone and its name stays for the code that imports it.
-_greedy_lagrangian_scan = _greedy_lagrangian
