@@ -13,11 +13,17 @@ from lpopt.scenario import build_environment, load_scenario, with_sensors
 from lpopt.verify import landmark_encounters, verify_placement
 
 
-# slow: the RGB-D corridor (every test of it); the fast lane runs them without RGB-D
-@pytest.fixture(scope="module", params=[False, pytest.param(True, marks=pytest.mark.slow)],
-                ids=["no_rgbd", "rgbd"])
+# slow: the built-in corridor's 100 paths, with and without RGB-D; the fast lane runs every
+# test on 30 of its 70 m paths without RGB-D
+@pytest.fixture(scope="module", params=[
+    pytest.param((False, 30), id="no_rgbd-30"),
+    pytest.param((False, None), id="no_rgbd", marks=pytest.mark.slow),
+    pytest.param((True, None), id="rgbd", marks=pytest.mark.slow)])
 def corridor_placement(request):
-    scen = with_sensors(load_scenario("corridor"), request.param)
+    rgbd, count = request.param
+    scen = with_sensors(load_scenario("corridor"), rgbd)
+    if count is not None:
+        scen = scen.replace(trajectories={"count": count})
     env = build_environment(scen)
     cov = build_coverage(scen, env=env, workers=2, show_progress=False)
     sel = place_on_coverage(cov, cover_n=1, method="highs").placement.selected
@@ -27,7 +33,7 @@ def corridor_placement(request):
 def test_exact_placement_keeps_the_bound_in_the_full_ekf(corridor_placement):
     scen, env, xy = corridor_placement
     res = verify_placement(scen, xy, env=env, show_progress=False)
-    assert len(res.trajectories) == 100
+    assert len(res.trajectories) == scen.trajectories.count
     assert res.n_violating == 0
     assert res.max_uncertainty_m <= scen.placement.xi_m
     # without walls, no 70 m path keeps the bound without meeting a landmark
