@@ -123,11 +123,15 @@ def test_cache_key_follows_the_start_keys():
 # ------------------------------------------------------------- clauses against a reference
 
 
-def test_known_is_unchanged(corridor, corridor_env):
+# slow: the pre-issue reference on paths 0, 2 and 4; the fast lane compares path 1 (central)
+@pytest.mark.parametrize("paths", [pytest.param(slice(0, None, 2), id="3of6",
+                                                marks=pytest.mark.slow),
+                                   pytest.param(slice(1, 2), id="1of6")])
+def test_known_is_unchanged(corridor, corridor_env, paths):
     scen = corridor.replace(placement={"xi_m": 0.12})
     setup = setup_from_environment(corridor_env, scen)
     n = 0
-    for t in corridor_env.trajectories[::2]:
+    for t in corridor_env.trajectories[paths]:
         got = trajectory_clauses(_states(t), t.ts_s, setup).as_sets()
         assert got == _old_reference(_states(t), t.ts_s, setup)
         n += len(got)
