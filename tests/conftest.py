@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 
 import pytest
-from _helpers import EXAMPLE_PLAN, corridor_toml
+from _helpers import EXAMPLE_PLAN
 
 from lpopt.geometry import load_geojson
 from lpopt.scenario import build_environment
@@ -35,11 +35,3 @@ def willow_env():
 def cache_env(tmp_path) -> dict:
     """This process's environment with a cache folder of the test's own."""
     return {**os.environ, "LPOPT_CACHE_DIR": str(tmp_path / "cache")}
-
-
-@pytest.fixture()
-def mini_scenario(tmp_path):
-    """The 4 m x 20 m corridor (:data:`_helpers.MINI_CORRIDOR`) as ``tmp_path/mini.toml``."""
-    path = tmp_path / "mini.toml"
-    path.write_text(corridor_toml())
-    return path

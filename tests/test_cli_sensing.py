@@ -29,11 +29,6 @@ def scenario(tmp_path_factory):
     return d / "mini.toml"
 
 
-@pytest.fixture()
-def cache_env(tmp_path):
-    return {**os.environ, "LPOPT_CACHE_DIR": str(tmp_path / "cache")}
-
-
 def test_coverage_json_is_one_object_and_stderr_is_silent(scenario, tmp_path, cache_env):
     out = tmp_path / "c.npz"
     r = run_cli("coverage", scenario, "--no-rgbd", "--out", out, "--json", env=cache_env)

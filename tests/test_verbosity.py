@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 
 import numpy as np
 import pytest
@@ -51,12 +50,11 @@ def test_cli_verbosity_keeps_json_and_status(method, flag, tmp_path):
         assert "HiGHS:" in r.stderr  # the solver's log reaches stderr at debug level
 
 
-def test_place_with_debug_logging(tmp_path):
+def test_place_with_debug_logging(tmp_path, cache_env):
     scen = tmp_path / "mini.toml"
     scen.write_text('name = "mini"\n[floorplan]\nkind = "corridor"\nlength_m = 15.0\n'
                     '[trajectories]\nkind = "straight"\ncount = 6\n')
-    env = {**os.environ, "LPOPT_CACHE_DIR": str(tmp_path / "cache")}
     r = run_cli("-vv", "place", scen, "--no-rgbd", "--out", tmp_path / "x.csv", "--json",
-                env=env)
+                env=cache_env)
     assert r.returncode == 0, r.stderr[-2000:]
     assert json.loads(r.stdout)["status"] == "OPTIMAL"
