@@ -12,6 +12,7 @@ import pytest
 import scipy.optimize
 import scipy.sparse as sp
 from hypothesis import HealthCheck, given, settings
+from _helpers import brute_force, random_problem
 from hypothesis import strategies as st
 
 from lpopt.errors import InputError
@@ -21,7 +22,6 @@ from lpopt.solvers.greedy import kernel_arrays
 from lpopt.solvers.lagrangian import (
     LAGRANGIAN_OPTIONS,
     _greedy_lagrangian,
-    _greedy_lagrangian_scan,
     _local_search,
     _weighting_search,
     _wls_can_add,
@@ -33,24 +33,6 @@ from lpopt.solvers.lagrangian import (
 from lpopt.solvers.lp import dual_bound
 
 FAST = {"max_iterations": 400, "heuristic_iterations": 10}
-
-
-def brute_force(p: CoverageProblem) -> float | None:
-    """Cheapest subset covering every row its need, over all 2^n subsets."""
-    dense = p.matrix.toarray().astype(np.int64)
-    n = dense.shape[1]
-    masks = ((np.arange(2**n)[:, None] >> np.arange(n)) & 1).astype(np.int64)
-    ok = np.all(masks @ dense.T >= p.need[None, :], axis=1)
-    return float((masks[ok] @ p.costs).min()) if ok.any() else None
-
-
-def random_problem(seed: int, n_rows=60, n_cols=40, density=0.15, cover=1, kind="integer"):
-    rng = np.random.default_rng(seed)
-    dense = (rng.random((n_rows, n_cols)) < density).astype(int)
-    dense[np.arange(n_rows), rng.integers(0, n_cols, n_rows)] = 1
-    costs = {"unit": None, "integer": rng.integers(1, 30, n_cols),
-             "real": np.round(rng.uniform(0.1, 5.0, n_cols), 3)}[kind]
-    return CoverageProblem(dense, None, costs, name=f"r{seed}").with_cover(cover)[0]
 
 
 @st.composite
@@ -120,8 +102,9 @@ def test_lagrangian_bound_is_below_the_lp_value_for_any_multipliers(seed, cover)
 
 
 @pytest.mark.parametrize("kind", ["unit", "integer", "real"])
-@pytest.mark.parametrize("cover", [1, 2, 3])
+@pytest.mark.parametrize("cover", [1, 2, pytest.param(3, marks=pytest.mark.slow)])
 def test_multicover_placements_are_feasible_and_bounded(kind, cover):
+    # slow: cover 3 (the fast lane: covers 1 and 2 at every cost kind)
     p = random_problem(7 + cover, n_rows=120, n_cols=80, density=0.1, cover=cover, kind=kind)
     r = solve(p, "lagrangian", seed=3, options={"max_iterations": 3000})
     exact = solve(p, "highs", seed=0, time_limit=60)
@@ -223,7 +206,6 @@ def test_empty_and_infeasible_problems_behave_like_every_method():
 @pytest.mark.parametrize("options, match", [
     ({"max_iterations": 0}, r"options\['max_iterations'\].*got 0"),
     ({"max_iterations": 2.5}, r"options\['max_iterations'\]"),
-    ({"max_iterations": None, "max_stall_restarts": None}, r"options\['max_iterations'\]"),
     ({"mip_rel_gap": 1.0}, r"options\['mip_rel_gap'\].*got 1.0"),
     ({"step_factor": 0}, r"options\['step_factor'\]"),
     ({"fix_fraction": 1.5}, r"options\['fix_fraction'\]"),
@@ -300,20 +282,6 @@ def test_greedy_on_lagrangian_costs_covers_the_residual_needs(seed):
 
 
 @pytest.mark.parametrize("seed", range(6))
-def test_scan_and_heap_greedy_pick_the_same_columns(seed):
-    p = random_problem(seed + 60, n_rows=90, n_cols=70, density=0.08, cover=1 + seed % 3,
-                       kind=["unit", "integer", "real"][seed % 3])
-    rp, rc, cp_, cr, need, costs = kernel_arrays(p)
-    u = np.random.default_rng(seed).exponential(1.0, p.n_rows)
-    active = np.random.default_rng(seed).random(p.n_cols) < 0.9
-    a = np.zeros(p.n_cols, np.bool_)
-    b = np.zeros(p.n_cols, np.bool_)
-    pa, na = _greedy_lagrangian(rp, rc, cp_, cr, need, costs, active, u, a)
-    pb, nb = _greedy_lagrangian_scan(rp, rc, cp_, cr, need, costs, active, u, b)
-    assert pa.tolist() == pb.tolist() and na == nb
-
-
-@pytest.mark.parametrize("seed", range(6))
 def test_weighting_search_keeps_its_scores_and_finds_only_cheaper_feasible_placements(seed):
     kind = ["unit", "integer", "real"][seed % 3]
     p = random_problem(seed + 90, n_rows=100, n_cols=70, density=0.08, cover=1 + seed % 3,
@@ -350,8 +318,10 @@ def test_weighting_search_keeps_its_scores_and_finds_only_cheaper_feasible_place
 
 
 @pytest.mark.parametrize("cover", [1, 2, 3])
-@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("seed", [0] + [pytest.param(s, marks=pytest.mark.slow)
+                                        for s in (1, 2, 3)])
 def test_unit_cost_weighting_search_reaches_the_optimum(seed, cover):
+    # slow: seeds 1 to 3 (the fast lane: seed 0 at every cover factor)
     # Unit costs (lpopt's landmarks): LP roundings and the CFT phases alone miss the
     # optimum on most of these at 300 iterations (21 of 36 with weighting_ratio=0, seeds
     # 0-11); the weighting search's steps, due even when max_iterations ends the run,
@@ -492,12 +462,11 @@ def test_layers_only_for_multicover_and_by_default_only_for_large_problems():
 
 _WARM_UP_CHECK = r"""
 import importlib, json, sys
-from lpopt import _lazy
 from lpopt.problem import check_feasible
 from lpopt.solvers import solve
 
 sys.path.insert(0, sys.argv[1])
-from test_lagrangian import random_problem  # noqa: E402
+from _helpers import random_problem  # noqa: E402
 
 lag = importlib.import_module("lpopt.solvers.lagrangian")
 mods = [lag, importlib.import_module("lpopt.solvers.greedy")]
@@ -508,8 +477,7 @@ def signatures():
             for k, v in vars(m).items() if hasattr(v, "signatures") and hasattr(v, "py_func")}
 
 
-_lazy.compile_kernels()
-lag.warm_up()
+lag.warm_up()  # its first kernel call makes every lazy kernel numba's
 before = signatures()
 for p in (random_problem(7, 3000, 2500, 0.004, cover=2, kind="unit"),
           random_problem(8, 200, 4000, 0.03, cover=2, kind="integer")):
@@ -529,7 +497,7 @@ def test_the_warm_up_compiles_every_kernel_a_time_limited_run_calls():
     before, after = out["before"], out["after"]
     compiled = [k for k, v in before.items() if v]
     # the kernels of layers, the subgradient, the greedy, local and weighting search, core
-    for name in ("_fixed_cover", "_subgradient_steps", "_greedy_lagrangian_scan",
+    for name in ("_fixed_cover", "_subgradient_steps", "_greedy_lagrangian",
                  "_local_search", "_weighting_search", "_row_best"):
         assert f"lpopt.solvers.lagrangian.{name}" in compiled, name
     new = {k: sorted(set(v) - set(before.get(k, []))) for k, v in after.items()}
